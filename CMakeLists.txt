@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.20)
+project(slipfork VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# -O3 without -ffast-math: results must be reproducible bit for bit, and
+# fast-math would let the compiler reorder sums between builds.
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+# No FMA contraction and no -march=native: every host of a cluster must give
+# the same bits. -fno-math-errno only drops errno bookkeeping around sqrt.
+add_compile_options(-ffp-contract=off -fno-math-errno)
+add_compile_options(-Wall -Wextra -Wpedantic -Wshadow)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(MPI REQUIRED COMPONENTS CXX)
+find_package(CLI11 REQUIRED)
+find_package(Catch2 2 REQUIRED)
+find_package(tomlplusplus REQUIRED)
+
+# The library: everything but the command line, so tests link the same code.
+add_library(slipfork_core STATIC
+  engine/config.cpp
+  engine/neighbours.cpp
+  engine/engine.cpp
+  engine/prepare.cpp
+  engine/snapshot.cpp
+  engine/trajectory_file.cpp
+  analysis/slips.cpp
+)
+target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
+target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen)
+target_compile_definitions(slipfork_core PUBLIC SLIPFORK_VERSION="${PROJECT_VERSION}")
+
+add_executable(slipfork jobs/main.cpp)
+target_link_libraries(slipfork PRIVATE slipfork_core CLI11::CLI11 MPI::MPI_CXX)
+set_target_properties(slipfork PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,91 @@
+// The scene configuration: every SPEC value is a key, parsed once into this
+// validated struct; everything downstream takes the struct.
+#pragma once
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace slipfork {
+
+// Bad input from the user (a key, a value, a file): the command line turns it
+// into one line on stderr and exit code 2.
+struct InputError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct Config {
+  std::int64_t seed = 1;  // every random choice of the preparation comes from it
+  struct {
+    std::int64_t n = 1000;
+    double polydispersity = 0.0;  // diameters uniform in [1-delta, 1+delta]
+  } grains;
+  struct {
+    double lx = 20.0;
+    double ly = 5.0;
+    double lz = 0.0;  // height of the preparation gap; 0 = from prep.packing
+  } box;
+  struct {
+    double kn = 1350.0;
+    double kt = 0.0;  // 0 = 2/7 kn (resolved in validate())
+    double gamma_n = 7.4;
+    double gamma_t = 0.0;
+    double mu = 0.5;
+  } contact;
+  struct {
+    double p0 = 1.0;
+  } load;
+  struct {
+    double kd = 1.0;
+    double vd = 0.01;
+  } drive;
+  struct {
+    double spacing = 1.0;   // lattice spacing of the plate spheres
+    double jitter = 0.1;    // each sphere displaced uniformly by +-jitter/2 in x and y
+    double diameter = 1.0;  // plate sphere diameter
+    double sphere_mass = 1.0;
+  } plates;
+  struct {
+    double dt = 5e-3;
+  } run;
+  struct {
+    double threshold = 1e-4;
+  } slips;
+  struct {
+    double skin = 0.3;
+  } neighbour;
+  struct {
+    double packing = 0.3;        // volume fraction of the random initial placement
+    double ke_per_grain = 1e-10; // compression ends below this kinetic energy per grain
+    double max_time = 5000.0;    // give up compressing after this long
+    double damping = 1.0;        // viscous damping rate on every body during compression only
+  } prep;
+  struct {
+    double max_overlap = 0.1;  // stop when an overlap exceeds this fraction of the pair's mean diameter
+  } guard;
+
+  // Derived quantities, the same for every consumer.
+  double kt_resolved() const { return contact.kt > 0 ? contact.kt : contact.kn * 2.0 / 7.0; }
+};
+
+struct KeyInfo {
+  std::string name;
+  std::string type;  // "integer" or "number"
+  std::string doc;
+};
+const std::vector<KeyInfo>& config_keys();
+
+// Parses a TOML file (may be empty path) and KEY=VALUE overrides into a
+// validated Config. Throws InputError naming the key or file.
+Config load_config(const std::string& toml_path, const std::vector<std::string>& overrides);
+// Parses TOML text (as stored in a trajectory file).
+Config parse_config_text(const std::string& toml_text, const std::string& origin);
+// Every key with its resolved value; doubles with 17 significant digits so the
+// text round-trips exactly.
+std::string to_toml(const Config& config);
+// Keys whose values differ between two configurations.
+std::vector<std::string> differing_keys(const Config& a, const Config& b);
+// Throws InputError for out-of-range values; also checks the scene fits the box.
+void validate(const Config& config);
+
+}  // namespace slipfork

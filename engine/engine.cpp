@@ -1,0 +1,528 @@
+#include "engine/engine.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+namespace slipfork {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point& t) {
+  const auto now = Clock::now();
+  const double s = std::chrono::duration<double>(now - t).count();
+  t = now;
+  return s;
+}
+
+// Wraps a coordinate into [0, l) and counts the image crossed. Grains move
+// far less than a box length between builds, so one correction suffices.
+inline void wrap(double& x, std::int32_t& image, double l) {
+  if (x >= l) {
+    x -= l;
+    ++image;
+  } else if (x < 0) {
+    x += l;
+    --image;
+  }
+}
+
+inline double wrapped(double x, double l) { return x - l * std::floor(x / l); }
+
+}  // namespace
+
+void Particles::resize(int grains, int bottom, int top) {
+  n_grains = grains;
+  n_bottom = bottom;
+  n_top = top;
+  const int n = total();
+  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius,
+                  &inv_mass, &inv_inertia, &contact_inv_mass})
+    v->assign(n, 0.0);
+  image_x.assign(grains, 0);
+  image_y.assign(grains, 0);
+}
+
+Rng::Rng(std::uint64_t seed) {
+  // splitmix64 expands the seed into the four words of state
+  for (auto& word : s) {
+    seed += 0x9e3779b97f4a7c15ULL;
+    std::uint64_t z = seed;
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    word = z ^ (z >> 31);
+  }
+}
+
+std::uint64_t Rng::next() {
+  auto rotl = [](std::uint64_t v, int k) { return (v << k) | (v >> (64 - k)); };
+  const std::uint64_t result = rotl(s[1] * 5, 7) * 9;
+  const std::uint64_t t = s[1] << 17;
+  s[2] ^= s[0];
+  s[3] ^= s[1];
+  s[1] ^= s[2];
+  s[0] ^= s[3];
+  s[2] ^= t;
+  s[3] = rotl(s[3], 45);
+  return result;
+}
+
+double Rng::uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+
+StabilityReport stability(const Config& c) {
+  // Lightest grain; a pair's reduced mass is half of it. Tangentially the
+  // contact point of a sphere has inverse mass 1/m + r^2/I = 3.5/m each.
+  const double m_min = std::pow(1.0 - c.grains.polydispersity, 3);
+  const double omega_n2 = 2.0 * c.contact.kn / m_min;
+  const double omega_t2 = 7.0 * c.kt_resolved() / m_min;
+  const double omega_max = std::sqrt(std::max(omega_n2, omega_t2));
+  return {std::numbers::pi / std::sqrt(omega_n2), 2.0 / omega_max};
+}
+
+Engine::Engine(const Config& config, SceneGeometry geometry)
+    : config_(config), geometry_(std::move(geometry)), rng_(static_cast<std::uint64_t>(config.seed)) {
+  law_ = {config.contact.kn, config.kt_resolved(), config.contact.gamma_n, config.contact.gamma_t,
+          config.contact.mu};
+  box_ = {config.box.lx, config.box.ly};
+  dt_ = config.run.dt;
+  skin_ = config.neighbour.skin;
+  kd_ = config.drive.kd;
+  vd_ = config.drive.vd;
+  load_force_ = config.load.p0 * box_.lx * box_.ly;
+  overlap_guard_sq_ = (1.0 - config.guard.max_overlap) * (1.0 - config.guard.max_overlap);
+
+  const auto& g = geometry_;
+  const int ng = static_cast<int>(g.grain_radius.size());
+  const int nb = static_cast<int>(g.bottom_x.size());
+  const int nt = static_cast<int>(g.top_offset_x.size());
+  p_.resize(ng, nb, nt);
+  for (int i = 0; i < ng; ++i) {
+    p_.radius[i] = g.grain_radius[i];
+    p_.inv_mass[i] = 1.0 / g.grain_mass[i];
+    p_.contact_inv_mass[i] = p_.inv_mass[i];
+    p_.inv_inertia[i] = 1.0 / (0.4 * g.grain_mass[i] * g.grain_radius[i] * g.grain_radius[i]);
+  }
+  for (int k = 0; k < nb; ++k) {
+    const int i = ng + k;
+    p_.x[i] = g.bottom_x[k];
+    p_.y[i] = g.bottom_y[k];
+    p_.z[i] = g.bottom_z[k];
+    p_.radius[i] = g.plate_radius;
+    p_.contact_inv_mass[i] = 0.0;  // fixed plate: infinite mass
+  }
+  for (int k = 0; k < nt; ++k) {
+    const int i = p_.first_top() + k;
+    p_.radius[i] = g.plate_radius;
+    p_.contact_inv_mass[i] = 1.0 / g.top_mass;
+  }
+  plate_.mass = g.top_mass;
+  plate_.offset_x = g.top_offset_x;
+  plate_.offset_y = g.top_offset_y;
+  build_x_.assign(ng, 0.0);
+  build_y_.assign(ng, 0.0);
+  build_z_.assign(ng, 0.0);
+}
+
+double Engine::anchor() const { return anchor0_ + vd_ * time(); }
+
+void Engine::start_drive() {
+  step_ = 0;
+  anchor0_ = plate_.X;
+  spring_on_ = true;
+}
+
+void Engine::place_top_plate() {
+  const int first = p_.first_top();
+  for (int k = 0; k < p_.n_top; ++k) {
+    const int i = first + k;
+    p_.x[i] = wrapped(plate_.offset_x[k] + plate_.X, box_.lx);
+    p_.y[i] = plate_.offset_y[k];
+    p_.z[i] = plate_.Z;
+    p_.vx[i] = plate_.VX;
+    p_.vz[i] = plate_.VZ;
+  }
+}
+
+bool Engine::needs_rebuild() const {
+  const double limit = 0.25 * skin_ * skin_;  // (skin/2)^2
+  const double dX = plate_.X - build_X_, dZ = plate_.Z - build_Z_;
+  if (dX * dX + dZ * dZ > limit) return true;
+  double worst = 0;
+  for (int i = 0; i < p_.n_grains; ++i) {
+    const double dx = p_.x[i] - build_x_[i], dy = p_.y[i] - build_y_[i], dz = p_.z[i] - build_z_[i];
+    worst = std::max(worst, dx * dx + dy * dy + dz * dz);
+  }
+  return worst > limit;
+}
+
+void Engine::rebuild() {
+  for (int i = 0; i < p_.n_grains; ++i) {
+    wrap(p_.x[i], p_.image_x[i], box_.lx);
+    wrap(p_.y[i], p_.image_y[i], box_.ly);
+  }
+  build_x_.assign(p_.x.begin(), p_.x.begin() + p_.n_grains);
+  build_y_.assign(p_.y.begin(), p_.y.begin() + p_.n_grains);
+  build_z_.assign(p_.z.begin(), p_.z.begin() + p_.n_grains);
+  build_X_ = plate_.X;
+  build_Z_ = plate_.Z;
+  list_.build(p_, box_, skin_);
+}
+
+void Engine::compute_forces() {
+  const int n = p_.total();
+  double* __restrict fx = p_.fx.data();
+  double* __restrict fy = p_.fy.data();
+  double* __restrict fz = p_.fz.data();
+  double* __restrict tx = p_.tx.data();
+  double* __restrict ty = p_.ty.data();
+  double* __restrict tz = p_.tz.data();
+  std::fill(fx, fx + n, 0.0);
+  std::fill(fy, fy + n, 0.0);
+  std::fill(fz, fz + n, 0.0);
+  std::fill(tx, tx + n, 0.0);
+  std::fill(ty, ty + n, 0.0);
+  std::fill(tz, tz + n, 0.0);
+  const double* x = p_.x.data();
+  const double* y = p_.y.data();
+  const double* z = p_.z.data();
+  const double* vx = p_.vx.data();
+  const double* vy = p_.vy.data();
+  const double* vz = p_.vz.data();
+  const double* wx = p_.wx.data();
+  const double* wy = p_.wy.data();
+  const double* wz = p_.wz.data();
+  const double* rad = p_.radius.data();
+  const double* cim = p_.contact_inv_mass.data();
+  const std::int32_t* row = list_.row_start().data();
+  const std::int32_t* partner = list_.partner().data();
+  double* sx = list_.shear_x().data();
+  double* sy = list_.shear_y().data();
+  double* sz = list_.shear_z().data();
+  bool too_close = false;
+  for (int i = 0; i < p_.n_grains; ++i) {
+    const double ri = rad[i], cimi = cim[i];
+    double fxi = 0, fyi = 0, fzi = 0, txi = 0, tyi = 0, tzi = 0;
+    for (int k = row[i]; k < row[i + 1]; ++k) {
+      const int j = partner[k];
+      double dx, dy, dz;
+      const double rsq = box_.separation(x, y, z, i, j, dx, dy, dz);
+      const double radsum = ri + rad[j];
+      if (rsq >= radsum * radsum) {
+        sx[k] = sy[k] = sz[k] = 0.0;  // contact open: the spring is forgotten
+        continue;
+      }
+      too_close |= rsq < overlap_guard_sq_ * radsum * radsum;
+      const double meff = 1.0 / (cimi + cim[j]);
+      const ContactResult c =
+          evaluate_contact(law_, dt_, dx, dy, dz, rsq, ri, rad[j], meff, vx[i] - vx[j], vy[i] - vy[j],
+                           vz[i] - vz[j], wx[i], wy[i], wz[i], wx[j], wy[j], wz[j], sx[k], sy[k], sz[k]);
+      fxi += c.fx;
+      fyi += c.fy;
+      fzi += c.fz;
+      txi -= ri * c.tx;
+      tyi -= ri * c.ty;
+      tzi -= ri * c.tz;
+      fx[j] -= c.fx;
+      fy[j] -= c.fy;
+      fz[j] -= c.fz;
+      const double rj = rad[j];
+      tx[j] -= rj * c.tx;
+      ty[j] -= rj * c.ty;
+      tz[j] -= rj * c.tz;
+    }
+    fx[i] += fxi;
+    fy[i] += fyi;
+    fz[i] += fzi;
+    tx[i] += txi;
+    ty[i] += tyi;
+    tz[i] += tzi;
+  }
+  overlap_flag_ = too_close;
+}
+
+void Engine::sum_plate_forces() {
+  double sum_x = 0, sum_z = 0;
+  const int first = p_.first_top();
+  for (int k = 0; k < p_.n_top; ++k) {
+    sum_x += p_.fx[first + k];
+    sum_z += p_.fz[first + k];
+  }
+  plate_.FX = sum_x + (spring_on_ ? -kd_ * (plate_.X - anchor()) : 0.0);
+  plate_.FZ = sum_z - load_force_;
+}
+
+void Engine::apply_viscous_damping() {
+  const double g = viscous_damping_;
+  for (int i = 0; i < p_.n_grains; ++i) {
+    const double m = 1.0 / p_.inv_mass[i], inertia = 1.0 / p_.inv_inertia[i];
+    p_.fx[i] -= g * m * p_.vx[i];
+    p_.fy[i] -= g * m * p_.vy[i];
+    p_.fz[i] -= g * m * p_.vz[i];
+    p_.tx[i] -= g * inertia * p_.wx[i];
+    p_.ty[i] -= g * inertia * p_.wy[i];
+    p_.tz[i] -= g * inertia * p_.wz[i];
+  }
+  plate_.FX -= g * plate_.mass * plate_.VX;
+  plate_.FZ -= g * plate_.mass * plate_.VZ;
+}
+
+void Engine::reset_forces() {
+  place_top_plate();
+  rebuild();
+  std::fill(list_.shear_x().begin(), list_.shear_x().end(), 0.0);
+  std::fill(list_.shear_y().begin(), list_.shear_y().end(), 0.0);
+  std::fill(list_.shear_z().begin(), list_.shear_z().end(), 0.0);
+  compute_forces();
+  sum_plate_forces();
+}
+
+void Engine::step() {
+  auto clock = Clock::now();
+  const int ng = p_.n_grains;
+  const double hdt = 0.5 * dt_;
+  {
+    double* __restrict x = p_.x.data();
+    double* __restrict y = p_.y.data();
+    double* __restrict z = p_.z.data();
+    double* __restrict vx = p_.vx.data();
+    double* __restrict vy = p_.vy.data();
+    double* __restrict vz = p_.vz.data();
+    double* __restrict wx = p_.wx.data();
+    double* __restrict wy = p_.wy.data();
+    double* __restrict wz = p_.wz.data();
+    const double* __restrict fx = p_.fx.data();
+    const double* __restrict fy = p_.fy.data();
+    const double* __restrict fz = p_.fz.data();
+    const double* __restrict tx = p_.tx.data();
+    const double* __restrict ty = p_.ty.data();
+    const double* __restrict tz = p_.tz.data();
+    const double* __restrict im = p_.inv_mass.data();
+    const double* __restrict ii = p_.inv_inertia.data();
+    for (int i = 0; i < ng; ++i) {
+      const double dtfm = hdt * im[i];
+      vx[i] += dtfm * fx[i];
+      vy[i] += dtfm * fy[i];
+      vz[i] += dtfm * fz[i];
+      x[i] += dt_ * vx[i];
+      y[i] += dt_ * vy[i];
+      z[i] += dt_ * vz[i];
+      const double dtir = hdt * ii[i];
+      wx[i] += dtir * tx[i];
+      wy[i] += dtir * ty[i];
+      wz[i] += dtir * tz[i];
+    }
+  }
+  plate_.VX += hdt * plate_.FX / plate_.mass;
+  plate_.VZ += hdt * plate_.FZ / plate_.mass;
+  plate_.X += dt_ * plate_.VX;
+  plate_.Z += dt_ * plate_.VZ;
+  ++step_;
+  place_top_plate();
+  times_.integration += seconds_since(clock);
+
+  if (needs_rebuild()) rebuild();
+  times_.neighbours += seconds_since(clock);
+
+  compute_forces();
+  times_.contacts += seconds_since(clock);
+
+  sum_plate_forces();
+  if (viscous_damping_ > 0) apply_viscous_damping();
+  {
+    double* __restrict vx = p_.vx.data();
+    double* __restrict vy = p_.vy.data();
+    double* __restrict vz = p_.vz.data();
+    double* __restrict wx = p_.wx.data();
+    double* __restrict wy = p_.wy.data();
+    double* __restrict wz = p_.wz.data();
+    const double* __restrict fx = p_.fx.data();
+    const double* __restrict fy = p_.fy.data();
+    const double* __restrict fz = p_.fz.data();
+    const double* __restrict tx = p_.tx.data();
+    const double* __restrict ty = p_.ty.data();
+    const double* __restrict tz = p_.tz.data();
+    const double* __restrict im = p_.inv_mass.data();
+    const double* __restrict ii = p_.inv_inertia.data();
+    for (int i = 0; i < ng; ++i) {
+      const double dtfm = hdt * im[i];
+      vx[i] += dtfm * fx[i];
+      vy[i] += dtfm * fy[i];
+      vz[i] += dtfm * fz[i];
+      const double dtir = hdt * ii[i];
+      wx[i] += dtir * tx[i];
+      wy[i] += dtir * ty[i];
+      wz[i] += dtir * tz[i];
+    }
+  }
+  plate_.VX += hdt * plate_.FX / plate_.mass;
+  plate_.VZ += hdt * plate_.FZ / plate_.mass;
+  check_guard();
+  times_.integration += seconds_since(clock);
+}
+
+void Engine::check_guard() const {
+  // One cheap sum per step; only a non-finite sum pays for the search.
+  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ;
+  const int ng = p_.n_grains;
+  for (int i = 0; i < ng; ++i) sum += p_.x[i] + p_.vx[i] + p_.vz[i] + p_.wx[i] + p_.y[i] + p_.z[i] + p_.vy[i] + p_.wy[i] + p_.wz[i];
+  if (!std::isfinite(sum)) {
+    const std::pair<const char*, const std::vector<double>*> fields[] = {
+        {"x", &p_.x}, {"y", &p_.y}, {"z", &p_.z}, {"vx", &p_.vx}, {"vy", &p_.vy}, {"vz", &p_.vz},
+        {"wx", &p_.wx}, {"wy", &p_.wy}, {"wz", &p_.wz}};
+    for (int i = 0; i < ng; ++i)
+      for (const auto& [name, values] : fields)
+        if (!std::isfinite((*values)[i])) {
+          std::ostringstream msg;
+          msg << "step " << step_ << ": grain " << i << " has non-finite " << name << " = " << (*values)[i];
+          throw SimulationError(msg.str());
+        }
+    std::ostringstream msg;
+    msg << "step " << step_ << ": the top plate has a non-finite position or velocity";
+    throw SimulationError(msg.str());
+  }
+  if (!overlap_flag_) return;
+  const auto& row = list_.row_start();
+  const auto& partner = list_.partner();
+  for (int i = 0; i < ng; ++i)
+    for (int k = row[i]; k < row[i + 1]; ++k) {
+      const int j = partner[k];
+      double dx, dy, dz;
+      const double rsq = box_.separation(p_.x.data(), p_.y.data(), p_.z.data(), i, j, dx, dy, dz);
+      const double radsum = p_.radius[i] + p_.radius[j];
+      if (rsq < overlap_guard_sq_ * radsum * radsum) {
+        std::ostringstream msg;
+        msg << "step " << step_ << ": grain " << i << " overlaps "
+            << (j < ng ? "grain " : "plate sphere ") << j << " by " << (radsum - std::sqrt(rsq)) / radsum
+            << " of the pair's mean diameter, above guard.max_overlap = " << config_.guard.max_overlap
+            << " (dt too large or load too high?)";
+        throw SimulationError(msg.str());
+      }
+    }
+}
+
+double Engine::kinetic_energy() const {
+  double e = 0;
+  for (int i = 0; i < p_.n_grains; ++i) {
+    const double m = 1.0 / p_.inv_mass[i], inertia = 1.0 / p_.inv_inertia[i];
+    e += 0.5 * m * (p_.vx[i] * p_.vx[i] + p_.vy[i] * p_.vy[i] + p_.vz[i] * p_.vz[i]) +
+         0.5 * inertia * (p_.wx[i] * p_.wx[i] + p_.wy[i] * p_.wy[i] + p_.wz[i] * p_.wz[i]);
+  }
+  return e;
+}
+
+double Engine::total_energy() const {
+  double e = kinetic_energy() + 0.5 * plate_.mass * (plate_.VX * plate_.VX + plate_.VZ * plate_.VZ);
+  e += load_force_ * plate_.Z;
+  if (spring_on_) e += 0.5 * kd_ * (plate_.X - anchor()) * (plate_.X - anchor());
+  const auto& row = list_.row_start();
+  const auto& partner = list_.partner();
+  auto& list = const_cast<NeighbourList&>(list_);
+  for (int i = 0; i < p_.n_grains; ++i)
+    for (int k = row[i]; k < row[i + 1]; ++k) {
+      const int j = partner[k];
+      double dx, dy, dz;
+      const double rsq = box_.separation(p_.x.data(), p_.y.data(), p_.z.data(), i, j, dx, dy, dz);
+      const double overlap = p_.radius[i] + p_.radius[j] - std::sqrt(rsq);
+      if (overlap > 0) e += 0.5 * law_.kn * overlap * overlap;
+      const double s2 = list.shear_x()[k] * list.shear_x()[k] + list.shear_y()[k] * list.shear_y()[k] +
+                        list.shear_z()[k] * list.shear_z()[k];
+      e += 0.5 * law_.kt * s2;
+    }
+  return e;
+}
+
+DynamicState Engine::capture() const {
+  DynamicState s;
+  const int ng = p_.n_grains;
+  auto grains = [ng](const std::vector<double>& v) { return std::vector<double>(v.begin(), v.begin() + ng); };
+  s.step = step_;
+  s.x = grains(p_.x);
+  s.y = grains(p_.y);
+  s.z = grains(p_.z);
+  s.vx = grains(p_.vx);
+  s.vy = grains(p_.vy);
+  s.vz = grains(p_.vz);
+  s.wx = grains(p_.wx);
+  s.wy = grains(p_.wy);
+  s.wz = grains(p_.wz);
+  s.fx = grains(p_.fx);
+  s.fy = grains(p_.fy);
+  s.fz = grains(p_.fz);
+  s.tx = grains(p_.tx);
+  s.ty = grains(p_.ty);
+  s.tz = grains(p_.tz);
+  s.image_x = p_.image_x;
+  s.image_y = p_.image_y;
+  s.X = plate_.X;
+  s.Z = plate_.Z;
+  s.VX = plate_.VX;
+  s.VZ = plate_.VZ;
+  s.FX = plate_.FX;
+  s.FZ = plate_.FZ;
+  s.anchor0 = anchor0_;
+  s.build_x = build_x_;
+  s.build_y = build_y_;
+  s.build_z = build_z_;
+  s.build_X = build_X_;
+  s.build_Z = build_Z_;
+  const auto h = list_.history();
+  s.contact_i = h.i;
+  s.contact_j = h.j;
+  s.contact_sx = h.sx;
+  s.contact_sy = h.sy;
+  s.contact_sz = h.sz;
+  s.rng = rng_.s;
+  return s;
+}
+
+void Engine::restore(const DynamicState& s) {
+  const int ng = p_.n_grains;
+  if (static_cast<int>(s.x.size()) != ng) throw std::runtime_error("snapshot has a different number of grains");
+  // Rebuild the list exactly as it was built: from the build positions.
+  std::copy(s.build_x.begin(), s.build_x.end(), p_.x.begin());
+  std::copy(s.build_y.begin(), s.build_y.end(), p_.y.begin());
+  std::copy(s.build_z.begin(), s.build_z.end(), p_.z.begin());
+  plate_.X = s.build_X;
+  plate_.Z = s.build_Z;
+  place_top_plate();
+  list_.build(p_, box_, skin_);
+  list_.set_history({s.contact_i, s.contact_j, s.contact_sx, s.contact_sy, s.contact_sz});
+  build_x_ = s.build_x;
+  build_y_ = s.build_y;
+  build_z_ = s.build_z;
+  build_X_ = s.build_X;
+  build_Z_ = s.build_Z;
+
+  auto put = [](std::vector<double>& dst, const std::vector<double>& src) { std::copy(src.begin(), src.end(), dst.begin()); };
+  put(p_.x, s.x);
+  put(p_.y, s.y);
+  put(p_.z, s.z);
+  put(p_.vx, s.vx);
+  put(p_.vy, s.vy);
+  put(p_.vz, s.vz);
+  put(p_.wx, s.wx);
+  put(p_.wy, s.wy);
+  put(p_.wz, s.wz);
+  put(p_.fx, s.fx);
+  put(p_.fy, s.fy);
+  put(p_.fz, s.fz);
+  put(p_.tx, s.tx);
+  put(p_.ty, s.ty);
+  put(p_.tz, s.tz);
+  p_.image_x = s.image_x;
+  p_.image_y = s.image_y;
+  plate_.X = s.X;
+  plate_.Z = s.Z;
+  plate_.VX = s.VX;
+  plate_.VZ = s.VZ;
+  plate_.FX = s.FX;
+  plate_.FZ = s.FZ;
+  place_top_plate();
+  step_ = s.step;
+  anchor0_ = s.anchor0;
+  spring_on_ = true;
+  rng_.s = s.rng;
+}
+
+}  // namespace slipfork

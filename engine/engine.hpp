@@ -1,0 +1,103 @@
+// The discrete-element engine: grains between a fixed bottom plate and a
+// rigid top plate under constant normal load, pulled by a drive spring.
+// One step is velocity Verlet as LAMMPS fix nve/sphere.
+#pragma once
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include "engine/config.hpp"
+#include "engine/contact_law.hpp"
+#include "engine/neighbours.hpp"
+#include "engine/state.hpp"
+
+namespace slipfork {
+
+// A run that became unphysical (non-finite value, overlap above the guard).
+struct SimulationError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct PhaseTimes {
+  double integration = 0, neighbours = 0, contacts = 0;
+};
+
+class Engine {
+ public:
+  Engine(const Config& config, SceneGeometry geometry);
+
+  void step();
+  void run_steps(std::int64_t n) {
+    for (std::int64_t k = 0; k < n; ++k) step();
+  }
+
+  // The drive spring pulls only once the driven trajectory starts (t = 0).
+  void set_drive_spring(bool on) { spring_on_ = on; }
+  // Viscous damping -rate m v (and -rate I omega) on every body; the
+  // preparation uses it to bring the packing to rest, the dynamics do not.
+  void set_viscous_damping(double rate) { viscous_damping_ = rate; }
+  // Re-anchors the spring at the plate (unstretched) and resets time to 0.
+  void start_drive();
+
+  std::int64_t step_count() const { return step_; }
+  double time() const { return static_cast<double>(step_) * dt_; }
+  double dt() const { return dt_; }
+  double anchor() const;  // X_a(t)
+  double shear_stress() const { return kd_ * (anchor() - plate_.X) / (box_.lx * box_.ly); }
+  double kinetic_energy() const;  // grains, translation + rotation
+  // Total mechanical energy (grains, plate, contact springs, the normal
+  // load's potential, the drive spring); for conservation tests.
+  double total_energy() const;
+
+  const Particles& particles() const { return p_; }
+  const TopPlate& plate() const { return plate_; }
+  const SceneGeometry& geometry() const { return geometry_; }
+  const NeighbourList& neighbours() const { return list_; }
+  const Config& config() const { return config_; }
+  Rng& rng() { return rng_; }
+  const PhaseTimes& times() const { return times_; }
+
+  DynamicState capture() const;
+  void restore(const DynamicState& s);
+
+  // Sets grain positions/velocities directly (preparation, tests) and
+  // recomputes forces from scratch with fresh history.
+  void reset_forces();
+  Particles& mutable_particles() { return p_; }
+  TopPlate& mutable_plate() { return plate_; }
+
+ private:
+  void place_top_plate();
+  bool needs_rebuild() const;
+  void rebuild();
+  void compute_forces();
+  void sum_plate_forces();
+  void apply_viscous_damping();
+  void check_guard() const;
+
+  Config config_;
+  SceneGeometry geometry_;
+  ContactParams law_;
+  PeriodicBox box_;
+  double dt_, skin_, kd_, vd_, load_force_, overlap_guard_sq_;
+  Particles p_;
+  TopPlate plate_;
+  NeighbourList list_;
+  Rng rng_;
+  std::int64_t step_ = 0;
+  double anchor0_ = 0;
+  bool spring_on_ = false;
+  double viscous_damping_ = 0;
+  bool overlap_flag_ = false;
+  std::vector<double> build_x_, build_y_, build_z_;
+  double build_X_ = 0, build_Z_ = 0;
+  PhaseTimes times_;
+};
+
+// Contact time of two grains and the explicit stability limit of dt.
+struct StabilityReport {
+  double contact_time, dt_limit;
+};
+StabilityReport stability(const Config& config);
+
+}  // namespace slipfork

@@ -1,0 +1,91 @@
+// The whole dynamical state, in structure-of-arrays form for the hot loops.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace slipfork {
+
+// Nearest periodic image of a separation d for box length l (half = l / 2).
+// Coordinates stay within a skin of [0, l), so one correction suffices; a
+// compare beats nearbyint, which is a library call on baseline x86-64.
+inline double minimum_image(double d, double l, double half) {
+  if (d > half) return d - l;
+  if (d < -half) return d + l;
+  return d;
+}
+
+// The periodic box in x and y; z is bounded by the plates.
+struct PeriodicBox {
+  double lx, ly;
+  // (dx, dy, dz) = x_i - x_j at the nearest image; returns |d|^2.
+  double separation(const double* x, const double* y, const double* z, int i, int j, double& dx,
+                    double& dy, double& dz) const {
+    dx = minimum_image(x[i] - x[j], lx, 0.5 * lx);
+    dy = minimum_image(y[i] - y[j], ly, 0.5 * ly);
+    dz = z[i] - z[j];
+    return dx * dx + dy * dy + dz * dz;
+  }
+};
+
+// All spheres in one set of arrays: grains first [0, n_grains), then the
+// bottom plate's spheres, then the top plate's. Plate spheres carry the
+// plate's velocity and no spin; their forces are summed onto the plate.
+struct Particles {
+  int n_grains = 0, n_bottom = 0, n_top = 0;
+  std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz;
+  std::vector<double> radius, inv_mass, inv_inertia;
+  // Effective mass of a contact uses inverse masses: 0 for the fixed bottom
+  // plate, 1/M for a top-plate sphere (the whole plate's mass).
+  std::vector<double> contact_inv_mass;
+  std::vector<std::int32_t> image_x, image_y;  // periodic images crossed, grains only
+
+  int total() const { return n_grains + n_bottom + n_top; }
+  int first_top() const { return n_grains + n_bottom; }
+  void resize(int grains, int bottom, int top);
+};
+
+// The top plate: one rigid body translating in x and z.
+struct TopPlate {
+  double X = 0, Z = 0, VX = 0, VZ = 0;
+  double FX = 0, FZ = 0;  // total force of the last evaluation (contacts + loads)
+  double mass = 0;
+  std::vector<double> offset_x, offset_y;  // sphere centre minus (X, 0); z is Z
+};
+
+// Small, exactly serialisable generator (xoshiro256**), so the stream does
+// not depend on the standard library's implementation.
+struct Rng {
+  std::array<std::uint64_t, 4> s{};
+  explicit Rng(std::uint64_t seed = 0);
+  std::uint64_t next();
+  double uniform();  // [0, 1)
+};
+
+// What the preparation fixes once: sizes, masses, plate geometry.
+struct SceneGeometry {
+  std::vector<double> grain_radius, grain_mass;
+  std::vector<double> bottom_x, bottom_y, bottom_z;
+  std::vector<double> top_offset_x, top_offset_y;
+  double plate_radius = 0.5;
+  double top_mass = 0;
+};
+
+// Everything the future depends on besides the geometry: what a snapshot holds.
+struct DynamicState {
+  std::int64_t step = 0;
+  // grains only
+  std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz;
+  std::vector<std::int32_t> image_x, image_y;
+  // top plate
+  double X = 0, Z = 0, VX = 0, VZ = 0, FX = 0, FZ = 0;
+  double anchor0 = 0;  // X_a at t = 0
+  // neighbour-list state: positions at the last build and the history springs
+  std::vector<double> build_x, build_y, build_z;
+  double build_X = 0, build_Z = 0;
+  std::vector<std::int32_t> contact_i, contact_j;
+  std::vector<double> contact_sx, contact_sy, contact_sz;
+  std::array<std::uint64_t, 4> rng{};
+};
+
+}  // namespace slipfork
