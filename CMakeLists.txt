@@ -30,6 +30,7 @@ add_library(slipfork_core STATIC
   engine/prepare.cpp
   engine/snapshot.cpp
   engine/trajectory_file.cpp
+  engine/lammps_export.cpp
   analysis/slips.cpp
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
@@ -41,5 +42,6 @@ target_link_libraries(slipfork PRIVATE slipfork_core CLI11::CLI11 MPI::MPI_CXX)
 set_target_properties(slipfork PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 
+add_subdirectory(bench)
 enable_testing()
 add_subdirectory(tests)

@@ -1,0 +1,14 @@
+// The engine's current state as a LAMMPS data file (atom_style sphere), so
+// LAMMPS can run the identical configuration.
+#pragma once
+#include <ostream>
+
+#include "engine/engine.hpp"
+
+namespace slipfork {
+
+// Types: 1 bottom plate, 2 grains, 3 top plate. Velocities and angular
+// velocities included; every number with 17 significant digits.
+void write_lammps_data(const Engine& engine, std::ostream& out);
+
+}  // namespace slipfork
