@@ -28,10 +28,13 @@ add_library(slipfork_core STATIC
   engine/neighbours.cpp
   engine/engine.cpp
   engine/prepare.cpp
+  engine/hdf5_util.cpp
   engine/snapshot.cpp
   engine/trajectory_file.cpp
   engine/lammps_export.cpp
   analysis/slips.cpp
+  jobs/commands.cpp
+  jobs/progress.cpp
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
 target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen)

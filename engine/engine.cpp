@@ -110,6 +110,7 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
     p_.z[i] = g.bottom_z[k];
     p_.radius[i] = g.plate_radius;
     p_.contact_inv_mass[i] = 0.0;  // fixed plate: infinite mass
+    bottom_height_ += g.bottom_z[k] / nb;
   }
   for (int k = 0; k < nt; ++k) {
     const int i = p_.first_top() + k;

@@ -43,6 +43,8 @@ class Engine {
   double time() const { return static_cast<double>(step_) * dt_; }
   double dt() const { return dt_; }
   double anchor() const;  // X_a(t)
+  // Fault width W: top plate minus bottom plate (sphere centres).
+  double width() const { return plate_.Z - bottom_height_; }
   double shear_stress() const { return kd_ * (anchor() - plate_.X) / (box_.lx * box_.ly); }
   double kinetic_energy() const;  // grains, translation + rotation
   // Total mechanical energy (grains, plate, contact springs, the normal
@@ -86,6 +88,7 @@ class Engine {
   Rng rng_;
   std::int64_t step_ = 0;
   double anchor0_ = 0;
+  double bottom_height_ = 0;
   bool spring_on_ = false;
   double viscous_damping_ = 0;
   bool overlap_flag_ = false;

@@ -1,7 +1,116 @@
 #include "engine/lammps_export.hpp"
 
-namespace slipfork {
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <numbers>
+#include <string>
 
-void write_lammps_data(const Engine&, std::ostream&) {}  // TODO(helper): implement
+namespace slipfork {
+namespace {
+
+// One line, every floating number with 17 significant digits (round-trips).
+template <typename... Args>
+void line(std::ostream& out, const char* format, Args... args) {
+  char buffer[512];
+  const int n = std::snprintf(buffer, sizeof buffer, format, args...);
+  out.write(buffer, std::min<int>(n, sizeof buffer - 1));
+}
+
+// Wraps x into [0, l), moving the image flag by the number of boxes crossed.
+// A value that rounds onto l itself is folded to 0 of the next image, since
+// LAMMPS wants periodic coordinates in [lo, hi).
+void wrap(double& x, std::int64_t& image, double l) {
+  const double shift = std::floor(x / l);
+  if (shift != 0) {
+    x -= shift * l;
+    image += static_cast<std::int64_t>(shift);
+  }
+  if (x >= l) {
+    x -= l;
+    ++image;
+  }
+  if (x < 0) x = 0;  // only -0.0 or a rounding crumb can get here
+}
+
+double sphere_density(double mass, double diameter) {
+  return mass / (std::numbers::pi / 6.0 * diameter * diameter * diameter);
+}
+
+}  // namespace
+
+// Atom ids are the engine's particle index + 1, so they follow the engine's
+// order: grains 1..N (type 2), then the bottom plate's spheres N+1..N+Nb
+// (type 1), then the top plate's spheres (type 3). Positions are wrapped into
+// [0, L) in x and y, with image flags such that the unwrapped LAMMPS
+// coordinate equals the engine's unwrapped one: grain x + lx * image_x, and
+// for a top sphere offset_x + X (so LAMMPS's xcm(top,x) is X plus the mean
+// offset_x). The contact history springs cannot be stored in a data file:
+// LAMMPS starts with every tangential spring at zero.
+void write_lammps_data(const Engine& engine, std::ostream& out) {
+  const Particles& p = engine.particles();
+  const TopPlate& plate = engine.plate();
+  const SceneGeometry& g = engine.geometry();
+  const Config& c = engine.config();
+  const double lx = c.box.lx, ly = c.box.ly;
+  const int ng = p.n_grains, n = p.total();
+  const int first_top = p.first_top();
+
+  double zmin = 0, zmax = 0;
+  for (int i = 0; i < n; ++i) {
+    const double lo = p.z[i] - p.radius[i], hi = p.z[i] + p.radius[i];
+    if (i == 0 || lo < zmin) zmin = lo;
+    if (i == 0 || hi > zmax) zmax = hi;
+  }
+  // z is a fixed ('f') boundary in the deck: leave room for the plate to
+  // dilate and for a grain to bounce (an atom outside the box is lost).
+  const double margin = std::max(5.0, 0.5 * (zmax - zmin));
+
+  line(out, "LAMMPS data file from slipfork: step %lld, t = %.17g, plate X = %.17g, anchor = %.17g\n\n",
+       static_cast<long long>(engine.step_count()), engine.time(), plate.X, engine.anchor());
+  line(out, "%d atoms\n3 atom types\n\n", n);
+  line(out, "%.17g %.17g xlo xhi\n", 0.0, lx);
+  line(out, "%.17g %.17g ylo yhi\n", 0.0, ly);
+  line(out, "%.17g %.17g zlo zhi\n\n", zmin - 1.0, zmax + margin);
+
+  out << "Atoms # sphere\n\n";
+  for (int i = 0; i < n; ++i) {
+    int type;
+    double x = p.x[i], y = p.y[i];
+    std::int64_t ix = 0, iy = 0;
+    double mass;
+    if (i < ng) {
+      type = 2;
+      ix = p.image_x[i];
+      iy = p.image_y[i];
+      mass = g.grain_mass[i];
+    } else if (i < first_top) {
+      type = 1;
+      mass = c.plates.sphere_mass;
+    } else {
+      type = 3;
+      // unwrapped position offset + X: wrap() below yields the image flag
+      x = plate.offset_x[i - first_top] + plate.X;
+      mass = c.plates.sphere_mass;
+    }
+    wrap(x, ix, lx);
+    wrap(y, iy, ly);
+    const double d = 2.0 * p.radius[i];
+    line(out, "%d %d %.17g %.17g %.17g %.17g %.17g %lld %lld 0\n", i + 1, type, d, sphere_density(mass, d), x, y,
+         p.z[i], static_cast<long long>(ix), static_cast<long long>(iy));
+  }
+
+  out << "\nVelocities\n\n";
+  for (int i = 0; i < n; ++i) {
+    if (i < ng)
+      line(out, "%d %.17g %.17g %.17g %.17g %.17g %.17g\n", i + 1, p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i],
+           p.wz[i]);
+    else if (i < first_top)
+      line(out, "%d 0 0 0 0 0 0\n", i + 1);
+    else
+      line(out, "%d %.17g 0 %.17g 0 0 0\n", i + 1, plate.VX, plate.VZ);
+  }
+}
 
 }  // namespace slipfork

@@ -1,1 +1,63 @@
-int main(){}
+// slipfork: the command line.
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+#include "engine/engine.hpp"
+#include "engine/trajectory_file.hpp"
+#include "jobs/commands.hpp"
+
+using namespace slipfork;
+
+int main(int argc, char** argv) {
+  CLI::App app{"slipfork: driven granular fault trajectories and their perturbed replicas"};
+  app.set_version_flag("--version", code_version());
+  app.require_subcommand(1);
+
+  RunOptions run;
+  auto* run_cmd = app.add_subcommand("run", "prepare (or resume) and drive the stick-slip trajectory");
+  run_cmd->add_option("--config", run.config_path, "TOML configuration file")->check(CLI::ExistingFile);
+  run_cmd->add_option("--set", run.overrides, "override a configuration key: KEY=VALUE")->take_all();
+  run_cmd->add_option("--until", run.until, "drive to this time")->required();
+  run_cmd->add_option("--out", run.out, "trajectory file (resumed when it exists)")->required();
+  run_cmd->add_option("--snapshot-every", run.snapshot_every, "time between exact snapshots (default 50)");
+  run_cmd->add_option("--series-every", run.series_every, "steps between time-series rows (default 20)");
+
+  std::string slips_path;
+  std::optional<double> threshold;
+  auto* slips_cmd = app.add_subcommand("slips", "the slip catalogue as CSV: t_start,t_end,size");
+  slips_cmd->add_option("trajectory", slips_path, "trajectory file")->required();
+  slips_cmd->add_option("--threshold", threshold, "V_x threshold (default: slips.threshold of the file)");
+
+  std::string info_path;
+  auto* info_cmd = app.add_subcommand("info", "configuration, versions, time range and snapshot times");
+  info_cmd->add_option("file", info_path, "trajectory file")->required();
+
+  ExportOptions exp;
+  auto* export_cmd = app.add_subcommand("export", "the state at a snapshot time as another program's input");
+  export_cmd->add_option("trajectory", exp.path, "trajectory file")->required();
+  export_cmd->add_option("--at", exp.at, "snapshot time")->required();
+  export_cmd->add_option("--format", exp.format, "output format: lammps-data")->required();
+  export_cmd->add_option("-o", exp.out, "output file")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // Help and version exit 0; every other parse error is bad input.
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitBadInput;
+  }
+  try {
+    if (*run_cmd) return run_command(run);
+    if (*slips_cmd) return slips_command(slips_path, threshold, std::cout);
+    if (*info_cmd) return info_command(info_path, std::cout);
+    if (*export_cmd) return export_command(exp);
+  } catch (const InputError& e) {
+    std::cerr << "slipfork: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const SimulationError& e) {
+    std::cerr << "slipfork: " << e.what() << "\n";
+    return kExitUnphysical;
+  }
+  return 0;
+}

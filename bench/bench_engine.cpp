@@ -1,0 +1,177 @@
+// Engine benchmark: prepares a scene (default: the SPEC scene `paper`),
+// drives it to t0, exports the state as a LAMMPS data file, then times
+// slipfork alone over a window of steps, on one core. The window's slips are
+// detected from the plate velocity every step (threshold slips.threshold).
+//
+// Usage: bench_engine [--t0 T] [--steps W] [--data FILE] [--set KEY=VALUE]...
+// Output: one `name value` pair per line, machine-readable; the line
+// `lammps_vars ...` holds the -var arguments for bench/lammps/fault_read.in.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "analysis/slips.hpp"
+#include "engine/config.hpp"
+#include "engine/engine.hpp"
+#include "engine/lammps_export.hpp"
+#include "engine/prepare.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+[[noreturn]] void usage(const char* why) {
+  std::fprintf(stderr,
+               "bench_engine: %s\nusage: bench_engine [--t0 T] [--steps W] [--data FILE] [--set KEY=VALUE]...\n",
+               why);
+  std::exit(2);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double t0 = 140.0;
+  long long window = 20000;
+  std::string data_path = "bench_fault.data";
+  std::vector<std::string> overrides;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    auto value = [&]() -> std::string {
+      if (a + 1 >= argc) usage(("missing value after " + arg).c_str());
+      return argv[++a];
+    };
+    try {
+      if (arg == "--t0") t0 = std::stod(value());
+      else if (arg == "--steps") window = std::stoll(value());
+      else if (arg == "--data") data_path = value();
+      else if (arg == "--set") overrides.push_back(value());
+      else if (arg.rfind("--set=", 0) == 0) overrides.push_back(arg.substr(6));
+      else usage(("unknown argument " + arg).c_str());
+    } catch (const std::logic_error&) {
+      usage(("bad number for " + arg).c_str());
+    }
+  }
+  if (window <= 0 || t0 < 0) usage("--steps must be positive and --t0 non-negative");
+
+  try {
+    const slipfork::Config config = slipfork::load_config("", overrides);
+    const double dt = config.run.dt;
+
+    auto clock = Clock::now();
+    slipfork::Engine engine = slipfork::prepare(config);
+    std::printf("prep_seconds %.3f\n", since(clock));
+
+    const auto n0 = static_cast<std::int64_t>(std::llround(t0 / dt));
+    clock = Clock::now();
+    engine.run_steps(n0);
+    std::printf("drive_to_t0_seconds %.3f\n", since(clock));
+    std::printf("t0 %.17g\n", engine.time());
+
+    // Export. The deck's spring acts on LAMMPS's xcm(top,x) = X + mean offset_x.
+    const auto& plate = engine.plate();
+    const auto& p = engine.particles();
+    double xoff = 0;
+    for (double o : plate.offset_x) xoff += o;
+    xoff /= static_cast<double>(plate.offset_x.size());
+    {
+      std::ofstream out(data_path);
+      if (!out) throw slipfork::InputError("cannot write " + data_path);
+      slipfork::write_lammps_data(engine, out);
+      if (!out) throw slipfork::InputError("error writing " + data_path);
+    }
+    const double bottom_z = p.z[p.n_grains];  // bottom plate sphere centres (all at the same z)
+    std::printf("data_file %s\n", data_path.c_str());
+    std::printf("atoms %d\n", p.total());
+    std::printf("top_spheres %d\n", p.n_top);
+    std::printf("export_anchor %.17g\n", engine.anchor());
+    std::printf("export_plate_X %.17g\n", plate.X);
+    std::printf("export_plate_VX %.17g\n", plate.VX);
+    std::printf("export_W %.17g\n", plate.Z - bottom_z);
+    std::printf("lammps_vars -var xa0 %.17g -var xoff %.17g -var kn %.17g -var kt %.17g -var gn %.17g"
+                " -var gt %.17g -var mu %.17g -var dt %.17g -var skin %.17g -var kd %.17g -var vd %.17g"
+                " -var load %.17g\n",
+                engine.anchor(), xoff, config.contact.kn, config.kt_resolved(), config.contact.gamma_n,
+                config.contact.gamma_t, config.contact.mu, dt, config.neighbour.skin, config.drive.kd,
+                config.drive.vd, config.load.p0 * config.box.lx * config.box.ly);
+    std::fflush(stdout);
+
+    // The timed window. The plate's (t, X, V_x) is sampled every step (three
+    // stores per step, within the timing) for the project's slip detector.
+    const double threshold = config.slips.threshold;
+    const slipfork::PhaseTimes before = engine.times();
+    const std::int64_t builds_before = engine.neighbours().builds();
+    std::vector<double> ts, xs, vxs;
+    ts.reserve(window + 1);
+    xs.reserve(window + 1);
+    vxs.reserve(window + 1);
+    ts.push_back(engine.time());
+    xs.push_back(plate.X);
+    vxs.push_back(plate.VX);
+    double w_min = plate.Z - bottom_z, w_max = w_min, w_sum = 0;
+    clock = Clock::now();
+    for (long long s = 0; s < window; ++s) {
+      engine.step();
+      ts.push_back(engine.time());
+      xs.push_back(plate.X);
+      vxs.push_back(plate.VX);
+      const double w = plate.Z - bottom_z;
+      w_min = std::min(w_min, w);
+      w_max = std::max(w_max, w);
+      w_sum += w;
+    }
+    const double seconds = since(clock);
+    const slipfork::PhaseTimes& after = engine.times();
+    const double integ = after.integration - before.integration;
+    const double neigh = after.neighbours - before.neighbours;
+    const double contacts = after.contacts - before.contacts;
+    const double phases = integ + neigh + contacts;
+
+    std::printf("window_steps %lld\n", window);
+    std::printf("window_time_units %.6g\n", static_cast<double>(window) * dt);
+    std::printf("slipfork_seconds %.4f\n", seconds);
+    std::printf("slipfork_steps_per_s %.1f\n", static_cast<double>(window) / seconds);
+    std::printf("slipfork_us_per_step_per_atom %.4f\n", 1e6 * seconds / static_cast<double>(window) / p.total());
+    std::printf("slipfork_integration_s %.4f %.1f%%\n", integ, 100 * integ / seconds);
+    std::printf("slipfork_neighbours_s %.4f %.1f%%\n", neigh, 100 * neigh / seconds);
+    std::printf("slipfork_contacts_s %.4f %.1f%%\n", contacts, 100 * contacts / seconds);
+    std::printf("slipfork_other_s %.4f %.1f%%\n", seconds - phases, 100 * (seconds - phases) / seconds);
+    std::printf("neighbour_builds %lld\n", static_cast<long long>(engine.neighbours().builds() - builds_before));
+    std::printf("neighbour_pairs %zu\n", engine.neighbours().pairs());
+    // Slips under way at either end of the window are cut by it: the
+    // detector drops one still running at the end; one running at the start
+    // is counted from the window's first sample.
+    const auto slips = slipfork::detect_slips(ts, vxs, xs, threshold);
+    double largest = 0, largest_t = 0;
+    for (const auto& slip : slips)
+      if (slip.size > largest) {
+        largest = slip.size;
+        largest_t = slip.t_start;
+      }
+    std::printf("slips %zu\n", slips.size());
+    std::printf("slip_in_progress_at_start %d\n", vxs.front() > threshold ? 1 : 0);
+    std::printf("slip_in_progress_at_end %d\n", vxs.back() > threshold ? 1 : 0);
+    std::printf("largest_slip %.6g\n", largest);
+    std::printf("largest_slip_start_t %.6g\n", largest_t);
+    std::printf("window_plate_advance %.6g\n", xs.back() - xs.front());
+    std::printf("end_plate_X %.17g\n", plate.X);
+    std::printf("end_anchor %.17g\n", engine.anchor());
+    std::printf("end_W %.17g\n", plate.Z - bottom_z);
+    std::printf("window_W_min_mean_max %.6f %.6f %.6f\n", w_min, w_sum / static_cast<double>(window), w_max);
+    std::printf("end_kinetic_energy_per_grain %.6g\n", engine.kinetic_energy() / p.n_grains);
+  } catch (const slipfork::InputError& e) {
+    std::fprintf(stderr, "bench_engine: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_engine: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,140 @@
+#include "engine/hdf5_util.hpp"
+
+namespace slipfork::h5 {
+
+Handle open_group(hid_t parent, const std::string& name) {
+  return Handle(H5Gopen2(parent, name.c_str(), H5P_DEFAULT), H5Gclose, "open group " + name);
+}
+
+Handle create_group(hid_t parent, const std::string& name) {
+  return Handle(H5Gcreate2(parent, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose,
+                "create group " + name);
+}
+
+bool exists(hid_t parent, const std::string& name) { return H5Lexists(parent, name.c_str(), H5P_DEFAULT) > 0; }
+
+std::vector<std::string> children(hid_t group) {
+  std::vector<std::string> names;
+  H5G_info_t info;
+  if (H5Gget_info(group, &info) < 0) throw Error("HDF5: cannot list group");
+  for (hsize_t k = 0; k < info.nlinks; ++k) {
+    const ssize_t size = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
+    if (size < 0) throw Error("HDF5: cannot list group");
+    std::string name(static_cast<std::size_t>(size) + 1, '\0');
+    H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size(), H5P_DEFAULT);
+    name.resize(static_cast<std::size_t>(size));
+    names.push_back(name);
+  }
+  return names;
+}
+
+template <class T>
+void write_vector(hid_t parent, const std::string& name, const std::vector<T>& v) {
+  const hsize_t dims[1] = {v.size()};
+  Handle space(H5Screate_simple(1, dims, nullptr), H5Sclose, "create dataspace");
+  Handle set(H5Dcreate2(parent, name.c_str(), native_type<T>(), space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+             H5Dclose, "create dataset " + name);
+  if (!v.empty() && H5Dwrite(set, native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
+    throw Error("HDF5: cannot write dataset " + name);
+}
+
+template <class T>
+std::vector<T> read_vector(hid_t parent, const std::string& name) {
+  Handle set(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, "open dataset " + name);
+  Handle space(H5Dget_space(set), H5Sclose, "get dataspace of " + name);
+  if (H5Sget_simple_extent_ndims(space) != 1) throw Error("HDF5: dataset " + name + " is not 1-D");
+  hsize_t dims[1];
+  H5Sget_simple_extent_dims(space, dims, nullptr);
+  std::vector<T> v(dims[0]);
+  if (!v.empty() && H5Dread(set, native_type<T>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data()) < 0)
+    throw Error("HDF5: cannot read dataset " + name);
+  return v;
+}
+
+template <class T>
+void create_extendible(hid_t parent, const std::string& name) {
+  const hsize_t dims[1] = {0}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {4096};
+  Handle space(H5Screate_simple(1, dims, maxdims), H5Sclose, "create dataspace");
+  Handle props(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create property list");
+  H5Pset_chunk(props, 1, chunk);
+  Handle set(H5Dcreate2(parent, name.c_str(), native_type<T>(), space, H5P_DEFAULT, props, H5P_DEFAULT),
+             H5Dclose, "create dataset " + name);
+}
+
+template <class T>
+void append_vector(hid_t parent, const std::string& name, const std::vector<T>& v) {
+  if (v.empty()) return;
+  Handle set(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, "open dataset " + name);
+  hsize_t old_size[1];
+  {
+    Handle space(H5Dget_space(set), H5Sclose, "get dataspace of " + name);
+    H5Sget_simple_extent_dims(space, old_size, nullptr);
+  }
+  const hsize_t new_size[1] = {old_size[0] + v.size()}, count[1] = {v.size()};
+  if (H5Dset_extent(set, new_size) < 0) throw Error("HDF5: cannot extend dataset " + name);
+  Handle file_space(H5Dget_space(set), H5Sclose, "get dataspace of " + name);
+  H5Sselect_hyperslab(file_space, H5S_SELECT_SET, old_size, nullptr, count, nullptr);
+  Handle mem_space(H5Screate_simple(1, count, nullptr), H5Sclose, "create dataspace");
+  if (H5Dwrite(set, native_type<T>(), mem_space, file_space, H5P_DEFAULT, v.data()) < 0)
+    throw Error("HDF5: cannot append to dataset " + name);
+}
+
+void truncate(hid_t parent, const std::string& name, std::size_t length) {
+  Handle set(H5Dopen2(parent, name.c_str(), H5P_DEFAULT), H5Dclose, "open dataset " + name);
+  const hsize_t size[1] = {length};
+  if (H5Dset_extent(set, size) < 0) throw Error("HDF5: cannot truncate dataset " + name);
+}
+
+template <class T>
+void write_attribute(hid_t object, const std::string& name, const T& value) {
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose, "create dataspace");
+  if (H5Aexists(object, name.c_str()) > 0) H5Adelete(object, name.c_str());
+  Handle attr(H5Acreate2(object, name.c_str(), native_type<T>(), space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+              "create attribute " + name);
+  if (H5Awrite(attr, native_type<T>(), &value) < 0) throw Error("HDF5: cannot write attribute " + name);
+}
+
+void write_string_attribute(hid_t object, const std::string& name, const std::string& value) {
+  Handle type(H5Tcopy(H5T_C_S1), H5Tclose, "copy string type");
+  H5Tset_size(type, value.size() + 1);
+  Handle space(H5Screate(H5S_SCALAR), H5Sclose, "create dataspace");
+  if (H5Aexists(object, name.c_str()) > 0) H5Adelete(object, name.c_str());
+  Handle attr(H5Acreate2(object, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+              "create attribute " + name);
+  if (H5Awrite(attr, type, value.c_str()) < 0) throw Error("HDF5: cannot write attribute " + name);
+}
+
+template <class T>
+T read_attribute(hid_t object, const std::string& name) {
+  Handle attr(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, "open attribute " + name);
+  T value{};
+  if (H5Aread(attr, native_type<T>(), &value) < 0) throw Error("HDF5: cannot read attribute " + name);
+  return value;
+}
+
+std::string read_string_attribute(hid_t object, const std::string& name) {
+  Handle attr(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, "open attribute " + name);
+  Handle type(H5Aget_type(attr), H5Tclose, "get type of " + name);
+  if (H5Tget_class(type) != H5T_STRING) throw Error("HDF5: attribute " + name + " is not a string");
+  std::string value(H5Tget_size(type), '\0');
+  Handle mem_type(H5Tcopy(H5T_C_S1), H5Tclose, "copy string type");
+  H5Tset_size(mem_type, value.size());
+  if (H5Aread(attr, mem_type, value.data()) < 0) throw Error("HDF5: cannot read attribute " + name);
+  value.resize(value.find('\0') == std::string::npos ? value.size() : value.find('\0'));
+  return value;
+}
+
+#define SLIPFORK_H5_INSTANTIATE(T)                                                        \
+  template void write_vector<T>(hid_t, const std::string&, const std::vector<T>&);       \
+  template std::vector<T> read_vector<T>(hid_t, const std::string&);                     \
+  template void create_extendible<T>(hid_t, const std::string&);                         \
+  template void append_vector<T>(hid_t, const std::string&, const std::vector<T>&);      \
+  template void write_attribute<T>(hid_t, const std::string&, const T&);                 \
+  template T read_attribute<T>(hid_t, const std::string&);
+SLIPFORK_H5_INSTANTIATE(double)
+SLIPFORK_H5_INSTANTIATE(std::int32_t)
+SLIPFORK_H5_INSTANTIATE(std::int64_t)
+SLIPFORK_H5_INSTANTIATE(std::uint64_t)
+#undef SLIPFORK_H5_INSTANTIATE
+
+}  // namespace slipfork::h5

@@ -1,0 +1,92 @@
+// Thin RAII and typed helpers over the HDF5 C API, used by the file formats.
+#pragma once
+#include <hdf5.h>
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace slipfork::h5 {
+
+// Raised by every helper on an HDF5 failure; callers add the file name.
+struct Error : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+class Handle {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Handle() = default;
+  Handle(hid_t id, Closer closer, const std::string& what) : id_(id), closer_(closer) {
+    if (id_ < 0) throw Error("HDF5: cannot " + what);
+  }
+  Handle(Handle&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = -1; }
+  Handle& operator=(Handle&& o) noexcept {
+    std::swap(id_, o.id_);
+    std::swap(closer_, o.closer_);
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  ~Handle() {
+    if (id_ >= 0) closer_(id_);
+  }
+  hid_t get() const { return id_; }
+  operator hid_t() const { return id_; }
+
+ private:
+  hid_t id_ = -1;
+  Closer closer_ = nullptr;
+};
+
+// Silences HDF5's own error printing while alive: we report our own messages.
+class QuietErrors {
+ public:
+  QuietErrors() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+template <class T>
+hid_t native_type() {
+  if constexpr (std::is_same_v<T, double>) return H5T_NATIVE_DOUBLE;
+  else if constexpr (std::is_same_v<T, std::int32_t>) return H5T_NATIVE_INT32;
+  else if constexpr (std::is_same_v<T, std::int64_t>) return H5T_NATIVE_INT64;
+  else if constexpr (std::is_same_v<T, std::uint64_t>) return H5T_NATIVE_UINT64;
+  else static_assert(sizeof(T) == 0, "unsupported type");
+}
+
+Handle open_group(hid_t parent, const std::string& name);
+Handle create_group(hid_t parent, const std::string& name);
+bool exists(hid_t parent, const std::string& name);
+std::vector<std::string> children(hid_t group);
+
+// Contiguous 1-D dataset written in one go.
+template <class T>
+void write_vector(hid_t parent, const std::string& name, const std::vector<T>& v);
+template <class T>
+std::vector<T> read_vector(hid_t parent, const std::string& name);
+
+// Chunked, extendible 1-D dataset (time series).
+template <class T>
+void create_extendible(hid_t parent, const std::string& name);
+template <class T>
+void append_vector(hid_t parent, const std::string& name, const std::vector<T>& v);
+void truncate(hid_t parent, const std::string& name, std::size_t length);
+
+template <class T>
+void write_attribute(hid_t object, const std::string& name, const T& value);
+void write_string_attribute(hid_t object, const std::string& name, const std::string& value);
+template <class T>
+T read_attribute(hid_t object, const std::string& name);
+std::string read_string_attribute(hid_t object, const std::string& name);
+
+}  // namespace slipfork::h5

@@ -1,0 +1,67 @@
+// traj.h5: the driven trajectory's configuration, scene geometry, time
+// series and exact snapshots. Every change is written to a copy that is then
+// renamed over the file, so a kill at any moment leaves the last complete
+// version readable.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "engine/config.hpp"
+#include "engine/state.hpp"
+
+namespace slipfork {
+
+class Engine;
+
+constexpr int kTrajectoryFormatVersion = 1;
+constexpr const char* kTrajectoryFormat = "slipfork-trajectory";
+std::string code_version();
+
+// The master time series, one row every series_every steps.
+struct Series {
+  std::vector<std::int64_t> step;
+  std::vector<double> t, X, Z, V_x, X_a, sigma, W, kinetic_energy;
+
+  void record(const Engine& engine);
+  std::size_t size() const { return step.size(); }
+  void clear();
+  void keep_until(std::int64_t last_step);  // drops rows after last_step
+};
+
+struct TrajectoryHeader {
+  Config config;
+  std::string config_text;
+  int format_version = 0;
+  std::string code_version;
+  std::int64_t snapshot_every = 0;  // steps
+  std::int64_t series_every = 0;    // steps
+};
+
+class TrajectoryFile {
+ public:
+  // Opens for reading; throws InputError naming the file when it is missing,
+  // not HDF5, truncated, or not a slipfork trajectory of this version.
+  explicit TrajectoryFile(const std::string& path);
+
+  const TrajectoryHeader& header() const { return header_; }
+  std::vector<std::int64_t> snapshot_steps() const;  // ascending
+  DynamicState snapshot(std::int64_t step) const;     // throws DamagedSnapshot
+  SceneGeometry geometry() const;                     // throws DamagedSnapshot
+  Series series() const;
+
+  // Writes a new file (replacing none: the caller checks it does not exist).
+  static void create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry);
+  // Appends series rows and a snapshot. Snapshots and rows after
+  // keep_until_step are dropped first (a resume from an earlier snapshot).
+  static void append(const std::string& path, std::int64_t keep_until_step, const Series& rows,
+                     const DynamicState& snapshot);
+
+ private:
+  std::string path_;
+  TrajectoryHeader header_;
+};
+
+std::string snapshot_name(std::int64_t step);
+
+}  // namespace slipfork
