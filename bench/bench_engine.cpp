@@ -11,7 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -116,6 +116,7 @@ int main(int argc, char** argv) {
     xs.push_back(plate.X);
     vxs.push_back(plate.VX);
     double w_min = plate.Z - bottom_z, w_max = w_min, w_sum = 0;
+    const std::clock_t cpu_start = std::clock();
     clock = Clock::now();
     for (long long s = 0; s < window; ++s) {
       engine.step();
@@ -128,6 +129,7 @@ int main(int argc, char** argv) {
       w_sum += w;
     }
     const double seconds = since(clock);
+    const double cpu_seconds = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
     const slipfork::PhaseTimes& after = engine.times();
     const double integ = after.integration - before.integration;
     const double neigh = after.neighbours - before.neighbours;
@@ -137,6 +139,8 @@ int main(int argc, char** argv) {
     std::printf("window_steps %lld\n", window);
     std::printf("window_time_units %.6g\n", static_cast<double>(window) * dt);
     std::printf("slipfork_seconds %.4f\n", seconds);
+    // below 100 % the core was shared with other work: the timing is pessimistic
+    std::printf("slipfork_cpu_use_percent %.1f\n", 100 * cpu_seconds / seconds);
     std::printf("slipfork_steps_per_s %.1f\n", static_cast<double>(window) / seconds);
     std::printf("slipfork_us_per_step_per_atom %.4f\n", 1e6 * seconds / static_cast<double>(window) / p.total());
     std::printf("slipfork_integration_s %.4f %.1f%%\n", integ, 100 * integ / seconds);

@@ -1,6 +1,10 @@
 #include "engine/snapshot.hpp"
 
 #include <array>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
 #include <functional>
 
 #include "engine/hdf5_util.hpp"
@@ -95,6 +99,43 @@ std::uint64_t checksum(const SceneGeometry& g) {
   c.add_value(g.plate_radius);
   c.add_value(g.top_mass);
   return c.value();
+}
+
+std::string divergence(const DynamicState& a, const DynamicState& b) {
+  std::ostringstream report;
+  if (a.step != b.step) report << "step " << a.step << " vs " << b.step << "\n";
+  // Walk both states' fields in lockstep: collect b's, then compare with a's.
+  std::vector<const void*> fields_b;
+  auto collect = [&fields_b](const char*, const auto& v) { fields_b.push_back(&v); };
+  for_each_array(b, collect, collect);
+  std::size_t k = 0;
+  auto compare = [&](const char* name, const auto& va) {
+    using Vec = std::decay_t<decltype(va)>;
+    const Vec& vb = *static_cast<const Vec*>(fields_b[k++]);
+    if (va.size() != vb.size()) {
+      report << name << ": " << va.size() << " vs " << vb.size() << " entries\n";
+      return;
+    }
+    double worst = -1;
+    std::size_t where = 0;
+    for (std::size_t n = 0; n < va.size(); ++n)
+      if (std::memcmp(&va[n], &vb[n], sizeof va[n]) != 0) {
+        const double d = std::fabs(static_cast<double>(va[n]) - static_cast<double>(vb[n]));
+        if (d > worst || worst < 0) {
+          worst = std::isnan(d) ? std::numeric_limits<double>::infinity() : d;
+          where = n;
+        }
+      }
+    if (worst >= 0) report << name << ": largest difference " << worst << " at index " << where << "\n";
+  };
+  for_each_array(a, compare, compare);
+  const auto pa = plate_vector(a), pb = plate_vector(b);
+  const char* plate_names[] = {"X", "Z", "VX", "VZ", "FX", "FZ", "anchor0", "build_X", "build_Z"};
+  for (std::size_t n = 0; n < pa.size(); ++n)
+    if (std::memcmp(&pa[n], &pb[n], sizeof(double)) != 0)
+      report << "plate " << plate_names[n] << ": " << pa[n] << " vs " << pb[n] << "\n";
+  if (a.rng != b.rng) report << "rng state differs\n";
+  return report.str();
 }
 
 void write_snapshot(hid_t group, const DynamicState& s) {

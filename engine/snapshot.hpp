@@ -22,6 +22,11 @@ std::uint64_t checksum(const SceneGeometry& geometry);
 void write_snapshot(hid_t group, const DynamicState& state);
 DynamicState read_snapshot(hid_t group);  // throws DamagedSnapshot
 
+// Empty when a and b are bitwise identical; otherwise a report of what
+// differs: the step, each differing field with the grain (or contact) of the
+// largest difference.
+std::string divergence(const DynamicState& a, const DynamicState& b);
+
 void write_geometry(hid_t group, const SceneGeometry& geometry);
 SceneGeometry read_geometry(hid_t group);  // throws DamagedSnapshot
 

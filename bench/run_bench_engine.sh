@@ -1,0 +1,94 @@
+#!/usr/bin/env bash
+# slipfork vs LAMMPS on the identical configuration, one core each.
+#
+#   bench/run_bench_engine.sh [BUILD_DIR]      (default: build)
+#
+# Environment: T0 (start time of the window, default 140), STEPS (window length in steps,
+# default 20000), SETS (extra `--set KEY=VALUE` arguments for bench_engine, e.g.
+# SETS="--set grains.n=500"), LMP (LAMMPS executable, default lmp), SKIP_BUILD=1 to use
+# BUILD_DIR as it is.
+#
+# 1. builds bench_engine; 2. bench_engine prepares the scene, drives it to T0, writes the
+# state as a LAMMPS data file and times slipfork over STEPS steps; 3. LAMMPS runs
+# bench/lammps/fault_read.in from that file for the same STEPS steps (OMP_NUM_THREADS=1, one
+# process, no mpirun); 4. sanity checks (atom count, plate height, no blow-up) and the
+# ratio. The last line is exactly `speedup_vs_lammps X` (slipfork steps/s / LAMMPS steps/s);
+# a failed sanity check exits 1 before it.
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+root=$(pwd)
+build=${1:-build}
+T0=${T0:-140}
+STEPS=${STEPS:-20000}
+SETS=${SETS:-}
+LMP=${LMP:-lmp}
+
+if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
+  [[ -f "$build/CMakeCache.txt" ]] || cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "$build" -j2 --target bench_engine >/dev/null
+fi
+[[ -x "$build/bench_engine" ]] || { echo "no $build/bench_engine" >&2; exit 1; }
+command -v "$LMP" >/dev/null || { echo "LAMMPS executable '$LMP' not found" >&2; exit 1; }
+
+# outputs kept for inspection: the data file, both programs' full output
+work="$build/bench_engine_out"
+mkdir -p "$work"
+data="$work/fault.data"
+
+echo "== slipfork (bench_engine) =="
+# shellcheck disable=SC2086
+"$build/bench_engine" --t0 "$T0" --steps "$STEPS" --data "$data" $SETS | tee "$work/slipfork.txt"
+get() { awk -v k="$1" '$1 == k { print $2; exit }' "$work/slipfork.txt"; }
+sf_rate=$(get slipfork_steps_per_s)
+atoms=$(get atoms)
+sf_W=$(get end_W)
+sf_W0=$(get export_W)
+vars=$(awk '$1 == "lammps_vars" { $1 = ""; print; exit }' "$work/slipfork.txt")
+
+echo
+echo "== LAMMPS ($("$LMP" -h | awk '/^Large-scale/ { sub(/.*Simulator - /, ""); print; exit }')) =="
+lmp_cmd="OMP_NUM_THREADS=1 $LMP -in bench/lammps/fault_read.in -log none -var data $data -var steps $STEPS$vars"
+# shellcheck disable=SC2086
+OMP_NUM_THREADS=1 "$LMP" -in "$root/bench/lammps/fault_read.in" -log none -var data "$data" -var steps "$STEPS" $vars \
+  > "$work/lammps.txt" 2>&1 || { cat "$work/lammps.txt"; echo "LAMMPS failed" >&2; exit 1; }
+sed -n '/^Step /,/^Dangerous builds/p; /^lammps_final_/p' "$work/lammps.txt"
+
+loop=$(awk '/^Loop time of/ { print $4; exit }' "$work/lammps.txt")
+read_atoms=$(awk '$2 == "atoms" && $1 ~ /^[0-9]+$/ && !done { print $1; done = 1 }' "$work/lammps.txt")
+lget() { awk -v k="$1" '$1 == k { print $2; exit }' "$work/lammps.txt"; }
+l_atoms=$(lget lammps_final_atoms)
+l_Z=$(lget lammps_final_plate_Z)
+l_ke=$(lget lammps_final_ke)
+l_builds=$(awk '/^Neighbor list builds/ { print $NF; exit }' "$work/lammps.txt")
+l_rate=$(awk -v s="$STEPS" -v t="$loop" 'BEGIN { printf "%.1f", s / t }')
+
+echo
+echo "== summary =="
+echo "lammps_loop_seconds $loop"
+echo "lammps_steps_per_s $l_rate"
+# LAMMPS timing breakdown: section, seconds (avg), percent of the loop
+awk '/^Section/ { on = 1; next } on && /^-+$/ { next } on && NF == 0 { on = 0 }
+     on && $1 == "Other" { printf "lammps_%s_s %s %s%%\n", tolower($1), $4, $NF; next }
+     on { printf "lammps_%s_s %s %s%%\n", tolower($1), $5, $NF }' "$work/lammps.txt"
+echo "lammps_neighbour_builds $l_builds"
+echo "lammps_cpu_use $(awk '/CPU use with/ { print $1; exit }' "$work/lammps.txt")"
+echo "slipfork_neighbour_builds $(get neighbour_builds)"
+echo "slipfork_cpu_use_percent $(get slipfork_cpu_use_percent)%"
+echo "plate_W_export $sf_W0"
+echo "plate_W_end slipfork $sf_W lammps $l_Z"
+echo "reproduce: $root/bench/run_bench_engine.sh $build   (T0=$T0 STEPS=$STEPS${SETS:+ SETS=\"$SETS\"})"
+echo "reproduce LAMMPS alone: $build/bench_engine --t0 $T0 --steps $STEPS --data $data $SETS && $lmp_cmd"
+
+# Sanity: LAMMPS read every atom, lost none, and its plate sits where slipfork's does
+# (the runs part after a transient, chaotic dynamics: similar, not equal).
+fail=0
+check() { if ! awk "BEGIN { exit !($1) }"; then echo "SANITY FAIL: $2" >&2; fail=1; else echo "sanity ok: $2"; fi; }
+check "$read_atoms == $atoms" "LAMMPS read $read_atoms atoms, slipfork exported $atoms"
+check "$l_atoms == $atoms" "LAMMPS has $l_atoms atoms at the end"
+check "$l_Z > 0.9 * $sf_W0 && $l_Z < 1.1 * $sf_W0" "LAMMPS plate height $l_Z within 10% of W at export $sf_W0"
+check "$sf_W > 0.9 * $sf_W0 && $sf_W < 1.1 * $sf_W0" "slipfork plate height $sf_W within 10% of W at export"
+check "$l_ke < 1.0 * $atoms" "LAMMPS kinetic energy $l_ke bounded (no blow-up)"
+[[ $fail == 0 ]] || exit 1
+
+awk -v a="$sf_rate" -v b="$l_rate" 'BEGIN { printf "speedup_vs_lammps %.2f\n", a / b }'
