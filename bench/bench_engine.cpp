@@ -3,7 +3,13 @@
 // slipfork alone over a window of steps, on one core. The window's slips are
 // detected from the plate velocity every step (threshold slips.threshold).
 //
-// Usage: bench_engine [--t0 T] [--steps W] [--data FILE] [--set KEY=VALUE]...
+// Usage: bench_engine [--t0 T] [--steps W] [--repeat R] [--data FILE] [--set KEY=VALUE]...
+//                     [--lockstep-data FILE] [--lockstep-steps N]
+// --repeat R times the window R times from the same state, reporting the fastest.
+// Lockstep check (with --lockstep-data): a copy of the exported state with
+// every velocity and every history spring set to zero (the part a data file
+// cannot carry) is written to FILE and run N steps (default 500), untimed;
+// LAMMPS run from FILE must then give the same plate to rounding.
 // Output: one `name value` pair per line, machine-readable; the line
 // `lammps_vars ...` holds the -var arguments for bench/lammps/fault_read.in.
 #include <algorithm>
@@ -30,7 +36,8 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 
 [[noreturn]] void usage(const char* why) {
   std::fprintf(stderr,
-               "bench_engine: %s\nusage: bench_engine [--t0 T] [--steps W] [--data FILE] [--set KEY=VALUE]...\n",
+               "bench_engine: %s\nusage: bench_engine [--t0 T] [--steps W] [--repeat R] [--data FILE] [--set KEY=VALUE]...\n"
+               "                    [--lockstep-data FILE] [--lockstep-steps N]\n",
                why);
   std::exit(2);
 }
@@ -42,6 +49,9 @@ int main(int argc, char** argv) {
   long long window = 20000;
   std::string data_path = "bench_fault.data";
   std::vector<std::string> overrides;
+  std::string lockstep_path;
+  long long lockstep_steps = 500;
+  int repeat = 1;
   for (int a = 1; a < argc; ++a) {
     const std::string arg = argv[a];
     auto value = [&]() -> std::string {
@@ -53,13 +63,17 @@ int main(int argc, char** argv) {
       else if (arg == "--steps") window = std::stoll(value());
       else if (arg == "--data") data_path = value();
       else if (arg == "--set") overrides.push_back(value());
+      else if (arg == "--repeat") repeat = std::stoi(value());
+      else if (arg == "--lockstep-data") lockstep_path = value();
+      else if (arg == "--lockstep-steps") lockstep_steps = std::stoll(value());
       else if (arg.rfind("--set=", 0) == 0) overrides.push_back(arg.substr(6));
       else usage(("unknown argument " + arg).c_str());
     } catch (const std::logic_error&) {
       usage(("bad number for " + arg).c_str());
     }
   }
-  if (window <= 0 || t0 < 0) usage("--steps must be positive and --t0 non-negative");
+  if (window <= 0 || repeat <= 0 || t0 < 0 || lockstep_steps < 0)
+    usage("--steps and --repeat must be positive, --t0 and --lockstep-steps non-negative");
 
   try {
     const slipfork::Config config = slipfork::load_config("", overrides);
@@ -87,14 +101,13 @@ int main(int argc, char** argv) {
       slipfork::write_lammps_data(engine, out);
       if (!out) throw slipfork::InputError("error writing " + data_path);
     }
-    const double bottom_z = p.z[p.n_grains];  // bottom plate sphere centres (all at the same z)
     std::printf("data_file %s\n", data_path.c_str());
     std::printf("atoms %d\n", p.total());
     std::printf("top_spheres %d\n", p.n_top);
     std::printf("export_anchor %.17g\n", engine.anchor());
     std::printf("export_plate_X %.17g\n", plate.X);
     std::printf("export_plate_VX %.17g\n", plate.VX);
-    std::printf("export_W %.17g\n", plate.Z - bottom_z);
+    std::printf("export_W %.17g\n", engine.width());
     std::printf("lammps_vars -var xa0 %.17g -var xoff %.17g -var kn %.17g -var kt %.17g -var gn %.17g"
                 " -var gt %.17g -var mu %.17g -var dt %.17g -var skin %.17g -var kd %.17g -var vd %.17g"
                 " -var load %.17g\n",
@@ -103,55 +116,78 @@ int main(int argc, char** argv) {
                 config.drive.vd, config.load.p0 * config.box.lx * config.box.ly);
     std::fflush(stdout);
 
-    // The timed window. The plate's (t, X, V_x) is sampled every step (three
-    // stores per step, within the timing) for the project's slip detector.
-    const double threshold = config.slips.threshold;
-    const slipfork::PhaseTimes before = engine.times();
-    const std::int64_t builds_before = engine.neighbours().builds();
+    // The timed window, run `repeat` times from copies of the exported state
+    // (the trajectory is the same every time; the fastest run is reported, the
+    // others only absorb noise from other work on the machine). The plate's
+    // (t, X, V_x) is sampled every step (three stores per step, within the
+    // timing) for the project's slip detector.
+    const slipfork::Engine start = engine;
+    struct Run {
+      double seconds, cpu_seconds, integ, neigh, contacts;
+      std::int64_t builds;
+    };
+    std::vector<Run> runs;
     std::vector<double> ts, xs, vxs;
-    ts.reserve(window + 1);
-    xs.reserve(window + 1);
-    vxs.reserve(window + 1);
-    ts.push_back(engine.time());
-    xs.push_back(plate.X);
-    vxs.push_back(plate.VX);
-    double w_min = plate.Z - bottom_z, w_max = w_min, w_sum = 0;
-    const std::clock_t cpu_start = std::clock();
-    clock = Clock::now();
-    for (long long s = 0; s < window; ++s) {
-      engine.step();
+    double w_min = 0, w_max = 0, w_sum = 0;
+    for (int r = 0; r < repeat; ++r) {
+      engine = start;
+      const slipfork::PhaseTimes before = engine.times();
+      const std::int64_t builds_before = engine.neighbours().builds();
+      ts.clear();
+      xs.clear();
+      vxs.clear();
+      ts.reserve(window + 1);
+      xs.reserve(window + 1);
+      vxs.reserve(window + 1);
       ts.push_back(engine.time());
       xs.push_back(plate.X);
       vxs.push_back(plate.VX);
-      const double w = plate.Z - bottom_z;
-      w_min = std::min(w_min, w);
-      w_max = std::max(w_max, w);
-      w_sum += w;
+      w_min = w_max = engine.width();
+      w_sum = 0;
+      const std::clock_t cpu_start = std::clock();
+      clock = Clock::now();
+      for (long long s = 0; s < window; ++s) {
+        engine.step();
+        ts.push_back(engine.time());
+        xs.push_back(plate.X);
+        vxs.push_back(plate.VX);
+        const double w = engine.width();
+        w_min = std::min(w_min, w);
+        w_max = std::max(w_max, w);
+        w_sum += w;
+      }
+      const double seconds = since(clock);
+      const double cpu_seconds = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+      const slipfork::PhaseTimes& after = engine.times();
+      runs.push_back({seconds, cpu_seconds, after.integration - before.integration,
+                      after.neighbours - before.neighbours, after.contacts - before.contacts,
+                      engine.neighbours().builds() - builds_before});
     }
-    const double seconds = since(clock);
-    const double cpu_seconds = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
-    const slipfork::PhaseTimes& after = engine.times();
-    const double integ = after.integration - before.integration;
-    const double neigh = after.neighbours - before.neighbours;
-    const double contacts = after.contacts - before.contacts;
-    const double phases = integ + neigh + contacts;
+    const Run best = *std::min_element(runs.begin(), runs.end(),
+                                       [](const Run& a, const Run& b) { return a.seconds < b.seconds; });
+    const double seconds = best.seconds;
+    const double phases = best.integ + best.neigh + best.contacts;
 
     std::printf("window_steps %lld\n", window);
     std::printf("window_time_units %.6g\n", static_cast<double>(window) * dt);
+    std::printf("slipfork_repeats_steps_per_s");
+    for (const Run& r : runs) std::printf(" %.1f", static_cast<double>(window) / r.seconds);
+    std::printf("\n");
     std::printf("slipfork_seconds %.4f\n", seconds);
     // below 100 % the core was shared with other work: the timing is pessimistic
-    std::printf("slipfork_cpu_use_percent %.1f\n", 100 * cpu_seconds / seconds);
+    std::printf("slipfork_cpu_use_percent %.1f\n", 100 * best.cpu_seconds / seconds);
     std::printf("slipfork_steps_per_s %.1f\n", static_cast<double>(window) / seconds);
     std::printf("slipfork_us_per_step_per_atom %.4f\n", 1e6 * seconds / static_cast<double>(window) / p.total());
-    std::printf("slipfork_integration_s %.4f %.1f%%\n", integ, 100 * integ / seconds);
-    std::printf("slipfork_neighbours_s %.4f %.1f%%\n", neigh, 100 * neigh / seconds);
-    std::printf("slipfork_contacts_s %.4f %.1f%%\n", contacts, 100 * contacts / seconds);
+    std::printf("slipfork_integration_s %.4f %.1f%%\n", best.integ, 100 * best.integ / seconds);
+    std::printf("slipfork_neighbours_s %.4f %.1f%%\n", best.neigh, 100 * best.neigh / seconds);
+    std::printf("slipfork_contacts_s %.4f %.1f%%\n", best.contacts, 100 * best.contacts / seconds);
     std::printf("slipfork_other_s %.4f %.1f%%\n", seconds - phases, 100 * (seconds - phases) / seconds);
-    std::printf("neighbour_builds %lld\n", static_cast<long long>(engine.neighbours().builds() - builds_before));
+    std::printf("neighbour_builds %lld\n", static_cast<long long>(best.builds));
     std::printf("neighbour_pairs %zu\n", engine.neighbours().pairs());
     // Slips under way at either end of the window are cut by it: the
     // detector drops one still running at the end; one running at the start
     // is counted from the window's first sample.
+    const double threshold = config.slips.threshold;
     const auto slips = slipfork::detect_slips(ts, vxs, xs, threshold);
     double largest = 0, largest_t = 0;
     for (const auto& slip : slips)
@@ -167,9 +203,27 @@ int main(int argc, char** argv) {
     std::printf("window_plate_advance %.6g\n", xs.back() - xs.front());
     std::printf("end_plate_X %.17g\n", plate.X);
     std::printf("end_anchor %.17g\n", engine.anchor());
-    std::printf("end_W %.17g\n", plate.Z - bottom_z);
+    std::printf("end_W %.17g\n", engine.width());
     std::printf("window_W_min_mean_max %.6f %.6f %.6f\n", w_min, w_sum / static_cast<double>(window), w_max);
     std::printf("end_kinetic_energy_per_grain %.6g\n", engine.kinetic_energy() / p.n_grains);
+
+    if (!lockstep_path.empty()) {
+      slipfork::Engine twin = start;
+      auto& q = twin.mutable_particles();
+      for (int i = 0; i < q.n_grains; ++i) q.vx[i] = q.vy[i] = q.vz[i] = q.wx[i] = q.wy[i] = q.wz[i] = 0;
+      twin.mutable_plate().VX = twin.mutable_plate().VZ = 0;
+      twin.reset_forces();  // zero history; forces of the state as LAMMPS's setup computes them
+      std::ofstream out(lockstep_path);
+      slipfork::write_lammps_data(twin, out);
+      out.close();
+      if (!out) throw slipfork::InputError("error writing " + lockstep_path);
+      twin.run_steps(lockstep_steps);
+      std::printf("lockstep_data %s\n", lockstep_path.c_str());
+      std::printf("lockstep_steps %lld\n", lockstep_steps);
+      std::printf("lockstep_plate_X %.17g\n", twin.plate().X);
+      std::printf("lockstep_plate_Z %.17g\n", twin.plate().Z);
+      std::printf("lockstep_plate_VX %.17g\n", twin.plate().VX);
+    }
   } catch (const slipfork::InputError& e) {
     std::fprintf(stderr, "bench_engine: %s\n", e.what());
     return 2;

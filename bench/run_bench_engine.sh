@@ -4,16 +4,19 @@
 #   bench/run_bench_engine.sh [BUILD_DIR]      (default: build)
 #
 # Environment: T0 (start time of the window, default 140), STEPS (window length in steps,
-# default 20000), SETS (extra `--set KEY=VALUE` arguments for bench_engine, e.g.
-# SETS="--set grains.n=500"), LMP (LAMMPS executable, default lmp), SKIP_BUILD=1 to use
-# BUILD_DIR as it is.
+# default 20000), REPEAT (timed runs of each program from the same state, the fastest
+# counts; default 3), LOCKSTEP (steps of the lockstep check, default 500), SETS (extra
+# `--set KEY=VALUE` arguments for bench_engine, e.g. SETS="--set grains.n=500"), LMP (LAMMPS
+# executable, default lmp), SKIP_BUILD=1 to use BUILD_DIR as it is.
 #
 # 1. builds bench_engine; 2. bench_engine prepares the scene, drives it to T0, writes the
-# state as a LAMMPS data file and times slipfork over STEPS steps; 3. LAMMPS runs
-# bench/lammps/fault_read.in from that file for the same STEPS steps (OMP_NUM_THREADS=1, one
-# process, no mpirun); 4. sanity checks (atom count, plate height, no blow-up) and the
-# ratio. The last line is exactly `speedup_vs_lammps X` (slipfork steps/s / LAMMPS steps/s);
-# a failed sanity check exits 1 before it.
+#    state as a LAMMPS data file and times slipfork over STEPS steps;
+# 3. LAMMPS runs bench/lammps/fault_read.in from that file for the same STEPS steps
+#    (OMP_NUM_THREADS=1, one process, no mpirun);
+# 4. the lockstep check (see bench_engine.cpp) and sanity checks (atom count, plate
+#    height, no blow-up); 5. the ratio. The last line is exactly `speedup_vs_lammps X`
+#    (slipfork steps/s / LAMMPS steps/s); a failed check exits 1 before it.
+# Outputs (data files, full logs) stay in BUILD_DIR/bench_engine_out.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -35,10 +38,14 @@ command -v "$LMP" >/dev/null || { echo "LAMMPS executable '$LMP' not found" >&2;
 work="$build/bench_engine_out"
 mkdir -p "$work"
 data="$work/fault.data"
+lockstep_data="$work/lockstep.data"
+LOCKSTEP=${LOCKSTEP:-500}
+REPEAT=${REPEAT:-3}
 
 echo "== slipfork (bench_engine) =="
 # shellcheck disable=SC2086
-"$build/bench_engine" --t0 "$T0" --steps "$STEPS" --data "$data" $SETS | tee "$work/slipfork.txt"
+"$build/bench_engine" --t0 "$T0" --steps "$STEPS" --data "$data" \
+  --lockstep-data "$lockstep_data" --lockstep-steps "$LOCKSTEP" --repeat "$REPEAT" $SETS | tee "$work/slipfork.txt"
 get() { awk -v k="$1" '$1 == k { print $2; exit }' "$work/slipfork.txt"; }
 sf_rate=$(get slipfork_steps_per_s)
 atoms=$(get atoms)
@@ -49,9 +56,20 @@ vars=$(awk '$1 == "lammps_vars" { $1 = ""; print; exit }' "$work/slipfork.txt")
 echo
 echo "== LAMMPS ($("$LMP" -h | awk '/^Large-scale/ { sub(/.*Simulator - /, ""); print; exit }')) =="
 lmp_cmd="OMP_NUM_THREADS=1 $LMP -in bench/lammps/fault_read.in -log none -var data $data -var steps $STEPS$vars"
-# shellcheck disable=SC2086
-OMP_NUM_THREADS=1 "$LMP" -in "$root/bench/lammps/fault_read.in" -log none -var data "$data" -var steps "$STEPS" $vars \
-  > "$work/lammps.txt" 2>&1 || { cat "$work/lammps.txt"; echo "LAMMPS failed" >&2; exit 1; }
+# The same run REPEAT times (deterministic: the same trajectory); the fastest is reported.
+best=""
+rates=""
+for r in $(seq "$REPEAT"); do
+  # shellcheck disable=SC2086
+  OMP_NUM_THREADS=1 "$LMP" -in "$root/bench/lammps/fault_read.in" -log none -var data "$data" -var steps "$STEPS" $vars \
+    > "$work/lammps_$r.txt" 2>&1 || { cat "$work/lammps_$r.txt"; echo "LAMMPS failed" >&2; exit 1; }
+  t=$(awk '/^Loop time of/ { print $4; exit }' "$work/lammps_$r.txt")
+  rates="$rates $(awk -v s="$STEPS" -v t="$t" 'BEGIN { printf "%.1f", s / t }')"
+  if [[ -z "$best" ]] || awk -v a="$t" -v b="$best" 'BEGIN { exit !(a < b) }'; then
+    best=$t
+    cp "$work/lammps_$r.txt" "$work/lammps.txt"
+  fi
+done
 sed -n '/^Step /,/^Dangerous builds/p; /^lammps_final_/p' "$work/lammps.txt"
 
 loop=$(awk '/^Loop time of/ { print $4; exit }' "$work/lammps.txt")
@@ -65,6 +83,7 @@ l_rate=$(awk -v s="$STEPS" -v t="$loop" 'BEGIN { printf "%.1f", s / t }')
 
 echo
 echo "== summary =="
+echo "lammps_repeats_steps_per_s$rates"
 echo "lammps_loop_seconds $loop"
 echo "lammps_steps_per_s $l_rate"
 # LAMMPS timing breakdown: section, seconds (avg), percent of the loop
@@ -77,8 +96,19 @@ echo "slipfork_neighbour_builds $(get neighbour_builds)"
 echo "slipfork_cpu_use_percent $(get slipfork_cpu_use_percent)%"
 echo "plate_W_export $sf_W0"
 echo "plate_W_end slipfork $sf_W lammps $l_Z"
-echo "reproduce: $root/bench/run_bench_engine.sh $build   (T0=$T0 STEPS=$STEPS${SETS:+ SETS=\"$SETS\"})"
+echo "reproduce: T0=$T0 STEPS=$STEPS REPEAT=$REPEAT LOCKSTEP=$LOCKSTEP${SETS:+ SETS=\"$SETS\"} bench/run_bench_engine.sh $build"
 echo "reproduce LAMMPS alone: $build/bench_engine --t0 $T0 --steps $STEPS --data $data $SETS && $lmp_cmd"
+
+# Lockstep: from the exported positions with every velocity and history spring at zero
+# (nothing a data file cannot carry), both programs must give the same plate to rounding
+# after LOCKSTEP steps: the deck's model is slipfork's model.
+# shellcheck disable=SC2086
+OMP_NUM_THREADS=1 "$LMP" -in "$root/bench/lammps/fault_read.in" -log none -var data "$lockstep_data" \
+  -var steps "$LOCKSTEP" $vars > "$work/lammps_lockstep.txt" 2>&1 \
+  || { cat "$work/lammps_lockstep.txt"; echo "LAMMPS lockstep run failed" >&2; exit 1; }
+for q in X Z VX; do
+  echo "lockstep_${q}_after_${LOCKSTEP}_steps slipfork $(get lockstep_plate_$q) lammps $(awk -v k=lammps_final_plate_$q '$1 == k { print $2; exit }' "$work/lammps_lockstep.txt")"
+done
 
 # Sanity: LAMMPS read every atom, lost none, and its plate sits where slipfork's does
 # (the runs part after a transient, chaotic dynamics: similar, not equal).
@@ -89,6 +119,11 @@ check "$l_atoms == $atoms" "LAMMPS has $l_atoms atoms at the end"
 check "$l_Z > 0.9 * $sf_W0 && $l_Z < 1.1 * $sf_W0" "LAMMPS plate height $l_Z within 10% of W at export $sf_W0"
 check "$sf_W > 0.9 * $sf_W0 && $sf_W < 1.1 * $sf_W0" "slipfork plate height $sf_W within 10% of W at export"
 check "$l_ke < 1.0 * $atoms" "LAMMPS kinetic energy $l_ke bounded (no blow-up)"
+for q in X Z; do
+  a=$(get lockstep_plate_$q)
+  b=$(awk -v k=lammps_final_plate_$q '$1 == k { print $2; exit }' "$work/lammps_lockstep.txt")
+  check "($a - $b) < 1e-9 && ($b - $a) < 1e-9" "lockstep plate $q agrees to 1e-9 after $LOCKSTEP steps"
+done
 [[ $fail == 0 ]] || exit 1
 
 awk -v a="$sf_rate" -v b="$l_rate" 'BEGIN { printf "speedup_vs_lammps %.2f\n", a / b }'

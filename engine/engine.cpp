@@ -371,8 +371,10 @@ void Engine::check_guard() const {
     const std::pair<const char*, const std::vector<double>*> fields[] = {
         {"x", &p_.x}, {"y", &p_.y}, {"z", &p_.z}, {"vx", &p_.vx}, {"vy", &p_.vy}, {"vz", &p_.vz},
         {"wx", &p_.wx}, {"wy", &p_.wy}, {"wz", &p_.wz}};
-    for (int i = 0; i < ng; ++i)
-      for (const auto& [name, values] : fields)
+    // Positions first: a bad value reaches its neighbours' velocities in
+    // the same step, but their positions only in the next one.
+    for (const auto& [name, values] : fields)
+      for (int i = 0; i < ng; ++i)
         if (!std::isfinite((*values)[i])) {
           std::ostringstream msg;
           msg << "step " << step_ << ": grain " << i << " has non-finite " << name << " = " << (*values)[i];
