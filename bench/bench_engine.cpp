@@ -183,7 +183,25 @@ int main(int argc, char** argv) {
     std::printf("slipfork_contacts_s %.4f %.1f%%\n", best.contacts, 100 * best.contacts / seconds);
     std::printf("slipfork_other_s %.4f %.1f%%\n", seconds - phases, 100 * (seconds - phases) / seconds);
     std::printf("neighbour_builds %lld\n", static_cast<long long>(best.builds));
-    std::printf("neighbour_pairs %zu\n", engine.neighbours().pairs());
+    {
+      // listed pairs that touch at the end of the window: the rest cost only a distance
+      const auto& row = engine.neighbours().row_start();
+      const auto& partner = engine.neighbours().partner();
+      const slipfork::PeriodicBox box{config.box.lx, config.box.ly};
+      std::size_t touching = 0;
+      for (int i = 0; i < p.n_grains; ++i)
+        for (int k = row[i]; k < row[i + 1]; ++k) {
+          const int j = partner[k];
+          double dx, dy, dz;
+          const double rsq = box.separation(p.x.data(), p.y.data(), p.z.data(), i, j, dx, dy, dz);
+          const double reach = p.radius[i] + p.radius[j];
+          touching += rsq < reach * reach;
+        }
+      std::printf("neighbour_pairs %zu\n", engine.neighbours().pairs());
+      std::printf("pairs_in_contact %zu\n", touching);
+      std::printf("contacts_ns_per_listed_pair %.2f\n",
+                  1e9 * best.contacts / static_cast<double>(window) / static_cast<double>(engine.neighbours().pairs()));
+    }
     // Slips under way at either end of the window are cut by it: the
     // detector drops one still running at the end; one running at the start
     // is counted from the window's first sample.

@@ -202,7 +202,31 @@ Series TrajectoryFile::series() const {
   return s;
 }
 
-void TrajectoryFile::create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry) {
+namespace {
+
+void append_rows_and_snapshot(hid_t file, std::int64_t keep_until_step, const Series& rows,
+                              const DynamicState& snapshot) {
+  Handle snapshots = h5::open_group(file, "snapshots");
+  for (const auto& name : h5::children(snapshots))
+    if (name.rfind("step_", 0) == 0 && std::stoll(name.substr(5)) > keep_until_step)
+      H5Ldelete(snapshots, name.c_str(), H5P_DEFAULT);
+  Handle series = h5::open_group(file, "series");
+  const auto steps = h5::read_vector<std::int64_t>(series, "step");
+  const auto keep = static_cast<std::size_t>(std::upper_bound(steps.begin(), steps.end(), keep_until_step) - steps.begin());
+  Series copy = rows;
+  if (keep < steps.size()) {
+    h5::truncate(series, "step", keep);
+    for_each_series_column(copy, [&](const char* name, std::vector<double>&) { h5::truncate(series, name, keep); });
+  }
+  h5::append_vector(series, "step", copy.step);
+  for_each_series_column(copy, [&](const char* name, std::vector<double>& v) { h5::append_vector(series, name, v); });
+  write_snapshot(h5::create_group(snapshots, snapshot_name(snapshot.step)), snapshot);
+}
+
+}  // namespace
+
+void TrajectoryFile::create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry,
+                            const Series& rows, const DynamicState& snapshot) {
   update_atomically(path, false, [&](hid_t file) {
     h5::write_string_attribute(file, "format", kTrajectoryFormat);
     h5::write_attribute<std::int32_t>(file, "format_version", kTrajectoryFormatVersion);
@@ -218,28 +242,13 @@ void TrajectoryFile::create(const std::string& path, const TrajectoryHeader& hea
     for_each_series_column(empty, [&series](const char* name, std::vector<double>&) {
       h5::create_extendible<double>(series, name);
     });
+    append_rows_and_snapshot(file, snapshot.step, rows, snapshot);
   });
 }
 
 void TrajectoryFile::append(const std::string& path, std::int64_t keep_until_step, const Series& rows,
                             const DynamicState& snapshot) {
-  update_atomically(path, true, [&](hid_t file) {
-    Handle snapshots = h5::open_group(file, "snapshots");
-    for (const auto& name : h5::children(snapshots))
-      if (name.rfind("step_", 0) == 0 && std::stoll(name.substr(5)) > keep_until_step)
-        H5Ldelete(snapshots, name.c_str(), H5P_DEFAULT);
-    Handle series = h5::open_group(file, "series");
-    auto steps = h5::read_vector<std::int64_t>(series, "step");
-    const auto keep = static_cast<std::size_t>(std::upper_bound(steps.begin(), steps.end(), keep_until_step) - steps.begin());
-    Series copy = rows;
-    if (keep < steps.size()) {
-      h5::truncate(series, "step", keep);
-      for_each_series_column(copy, [&](const char* name, std::vector<double>&) { h5::truncate(series, name, keep); });
-    }
-    h5::append_vector(series, "step", copy.step);
-    for_each_series_column(copy, [&](const char* name, std::vector<double>& v) { h5::append_vector(series, name, v); });
-    write_snapshot(h5::create_group(snapshots, snapshot_name(snapshot.step)), snapshot);
-  });
+  update_atomically(path, true, [&](hid_t file) { append_rows_and_snapshot(file, keep_until_step, rows, snapshot); });
 }
 
 }  // namespace slipfork

@@ -50,8 +50,10 @@ class TrajectoryFile {
   SceneGeometry geometry() const;                     // throws DamagedSnapshot
   Series series() const;
 
-  // Writes a new file (replacing none: the caller checks it does not exist).
-  static void create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry);
+  // Writes a new file with its first series rows and snapshot in one atomic
+  // step, so no file without a snapshot ever exists.
+  static void create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry,
+                     const Series& rows, const DynamicState& snapshot);
   // Appends series rows and a snapshot. Snapshots and rows after
   // keep_until_step are dropped first (a resume from an earlier snapshot).
   static void append(const std::string& path, std::int64_t keep_until_step, const Series& rows,

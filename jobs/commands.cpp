@@ -128,10 +128,9 @@ int run_command(const RunOptions& options) {
     });
     std::fprintf(stderr, "prepared: W = %.4f\n", prepared.width());
     TrajectoryHeader header{config, to_toml(config), kTrajectoryFormatVersion, code_version(), snapshot_every, series_every};
-    TrajectoryFile::create(options.out, header, prepared.geometry());
     Series first;
     first.record(prepared);
-    TrajectoryFile::append(options.out, 0, first, prepared.capture());
+    TrajectoryFile::create(options.out, header, prepared.geometry(), first, prepared.capture());
     resumed.emplace(Resumed{config, std::move(prepared), header});
   }
   Engine& engine = resumed->engine;

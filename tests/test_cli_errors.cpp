@@ -142,10 +142,9 @@ TEST_CASE("an overlap above the guard stops the run with exit 3, the last snapsh
   state.vy[0] = 200 * dy / r;
   state.vz[0] = 200 * dz / r;
   TrajectoryHeader header{config, to_toml(config), kTrajectoryFormatVersion, code_version(), 100, 10};
-  TrajectoryFile::create(traj, header, engine.geometry());
   Series rows;
   rows.record(engine);
-  TrajectoryFile::append(traj, 0, rows, state);
+  TrajectoryFile::create(traj, header, engine.geometry(), rows, state);
   const std::string before = read_all(traj);
 
   std::string err;

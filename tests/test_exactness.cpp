@@ -23,10 +23,9 @@ namespace {
 DynamicState through_file(const Engine& engine, const fs::path& path) {
   fs::remove(path);
   TrajectoryHeader header{engine.config(), to_toml(engine.config()), kTrajectoryFormatVersion, code_version(), 1, 1};
-  TrajectoryFile::create(path.string(), header, engine.geometry());
   Series rows;
   rows.record(engine);
-  TrajectoryFile::append(path.string(), engine.step_count(), rows, engine.capture());
+  TrajectoryFile::create(path.string(), header, engine.geometry(), rows, engine.capture());
   return TrajectoryFile(path.string()).snapshot(engine.step_count());
 }
 
