@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# The README's two Quick-start commands:
+#   bash jobs/quickstart.sh run    build, then drive the default scene to t = 5000 and print its slips
+#   bash jobs/quickstart.sh test   build, then run the test suite
+# Enough on a fresh Debian machine as root: missing packages are installed first.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(build-essential cmake libeigen3-dev libhdf5-dev libopenmpi-dev openmpi-bin libcli11-dev catch2
+          libtomlplusplus-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "installing: ${missing[*]}" >&2
+  apt-get update
+  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${missing[@]}"
+fi
+
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+cmake --build build -j"$(nproc)"
+
+# Open MPI refuses root and oversubscription unless told.
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+
+case "${1:-}" in
+  run)
+    # resumes traj.h5 if an earlier run left it
+    build/slipfork run --until 5000 --out traj.h5
+    build/slipfork slips traj.h5
+    ;;
+  test)
+    ctest --test-dir build --output-on-failure -j"$(nproc)"
+    ;;
+  *)
+    echo "usage: bash jobs/quickstart.sh run|test" >&2
+    exit 2
+    ;;
+esac
