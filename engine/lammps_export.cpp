@@ -67,8 +67,14 @@ void write_lammps_data(const Engine& engine, std::ostream& out) {
   // dilate and for a grain to bounce (an atom outside the box is lost).
   const double margin = std::max(5.0, 0.5 * (zmax - zmin));
 
-  line(out, "LAMMPS data file from slipfork: step %lld, t = %.17g, plate X = %.17g, anchor = %.17g\n\n",
-       static_cast<long long>(engine.step_count()), engine.time(), plate.X, engine.anchor());
+  double xoff = 0;
+  for (const double o : plate.offset_x) xoff += o;
+  if (!plate.offset_x.empty()) xoff /= static_cast<double>(plate.offset_x.size());
+  // The title line carries what bench/lammps/fault_read.in needs besides the
+  // atoms: its -var xa0 (the anchor) and -var xoff (xcm(top,x) - X).
+  line(out,
+       "LAMMPS data file from slipfork: step %lld, t = %.17g, plate X = %.17g, xa0 = %.17g, xoff = %.17g\n\n",
+       static_cast<long long>(engine.step_count()), engine.time(), plate.X, engine.anchor(), xoff);
   line(out, "%d atoms\n3 atom types\n\n", n);
   line(out, "%.17g %.17g xlo xhi\n", 0.0, lx);
   line(out, "%.17g %.17g ylo yhi\n", 0.0, ly);
