@@ -11,8 +11,9 @@ endif()
 # fast-math would let the compiler reorder sums between builds.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 # No FMA contraction and no -march=native: every host of a cluster must give
-# the same bits. -fno-math-errno only drops errno bookkeeping around sqrt.
-add_compile_options(-ffp-contract=off -fno-math-errno)
+# the same bits. -fno-math-errno and -fno-trapping-math change no result: they
+# drop errno bookkeeping around sqrt and let selects replace branches.
+add_compile_options(-ffp-contract=off -fno-math-errno -fno-trapping-math)
 add_compile_options(-Wall -Wextra -Wpedantic -Wshadow)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -26,6 +27,7 @@ find_package(tomlplusplus REQUIRED)
 add_library(slipfork_core STATIC
   engine/config.cpp
   engine/neighbours.cpp
+  engine/contact_batch.cpp
   engine/engine.cpp
   engine/prepare.cpp
   engine/hdf5_util.cpp

@@ -71,20 +71,20 @@ inline ContactResult evaluate_contact(const ContactParams& p, double dt, double 
   double fs3 = -(p.kt * shear2 + damp_t * vtr3);
   const double fs_sq = fs1 * fs1 + fs2 * fs2 + fs3 * fs3;
   const double fn = p.mu * std::fabs(ccel * r);
-  if (fs_sq > fn * fn) {
-    if (shrmag2 != 0.0) {
-      const double ratio = fn / std::sqrt(fs_sq);
-      const double c = damp_t / p.kt;
-      shear0 = ratio * (shear0 + c * vtr1) - c * vtr1;
-      shear1 = ratio * (shear1 + c * vtr2) - c * vtr2;
-      shear2 = ratio * (shear2 + c * vtr3) - c * vtr3;
-      fs1 *= ratio;
-      fs2 *= ratio;
-      fs3 *= ratio;
-    } else {
-      fs1 = fs2 = fs3 = 0.0;
-    }
-  }
+  // Written with selects, not branches, so a loop over contacts vectorises;
+  // each select keeps exactly the value the branchy LAMMPS code would.
+  const bool capped = fs_sq > fn * fn;
+  const bool has_spring = shrmag2 != 0.0;
+  const double ratio = fn / std::sqrt(fs_sq);
+  const double c = damp_t / p.kt;
+  const bool rescale = capped & has_spring;
+  const double scale = has_spring ? ratio : 0.0;  // a capped force without a spring vanishes
+  shear0 = rescale ? ratio * (shear0 + c * vtr1) - c * vtr1 : shear0;
+  shear1 = rescale ? ratio * (shear1 + c * vtr2) - c * vtr2 : shear1;
+  shear2 = rescale ? ratio * (shear2 + c * vtr3) - c * vtr3 : shear2;
+  fs1 = capped ? fs1 * scale : fs1;
+  fs2 = capped ? fs2 * scale : fs2;
+  fs3 = capped ? fs3 * scale : fs3;
 
   ContactResult out;
   out.fx = delx * ccel + fs1;

@@ -168,22 +168,23 @@ void Engine::rebuild() {
   build_X_ = plate_.X;
   build_Z_ = plate_.Z;
   list_.build(p_, box_, skin_);
+  batch_.reserve(list_.pairs());
 }
 
 void Engine::compute_forces() {
-  const int n = p_.total();
+  const int n_all = p_.total();
   double* __restrict fx = p_.fx.data();
   double* __restrict fy = p_.fy.data();
   double* __restrict fz = p_.fz.data();
   double* __restrict tx = p_.tx.data();
   double* __restrict ty = p_.ty.data();
   double* __restrict tz = p_.tz.data();
-  std::fill(fx, fx + n, 0.0);
-  std::fill(fy, fy + n, 0.0);
-  std::fill(fz, fz + n, 0.0);
-  std::fill(tx, tx + n, 0.0);
-  std::fill(ty, ty + n, 0.0);
-  std::fill(tz, tz + n, 0.0);
+  std::fill(fx, fx + n_all, 0.0);
+  std::fill(fy, fy + n_all, 0.0);
+  std::fill(fz, fz + n_all, 0.0);
+  std::fill(tx, tx + n_all, 0.0);
+  std::fill(ty, ty + n_all, 0.0);
+  std::fill(tz, tz + n_all, 0.0);
   const double* x = p_.x.data();
   const double* y = p_.y.data();
   const double* z = p_.z.data();
@@ -200,10 +201,19 @@ void Engine::compute_forces() {
   double* sx = list_.shear_x().data();
   double* sy = list_.shear_y().data();
   double* sz = list_.shear_z().data();
+  // Gather: the touching pairs, in list order, with everything the law needs.
+  ContactBatch& b = batch_;
+  std::int32_t *bi = b.i.data(), *bj = b.j.data(), *bk = b.k.data();
+  double *bdx = b.dx.data(), *bdy = b.dy.data(), *bdz = b.dz.data(), *brsq = b.rsq.data();
+  double *bri = b.ri.data(), *brj = b.rj.data(), *bmeff = b.meff.data();
+  double *bvrx = b.vrx.data(), *bvry = b.vry.data(), *bvrz = b.vrz.data();
+  double *bwix = b.wix.data(), *bwiy = b.wiy.data(), *bwiz = b.wiz.data();
+  double *bwjx = b.wjx.data(), *bwjy = b.wjy.data(), *bwjz = b.wjz.data();
+  double *bsx = b.sx.data(), *bsy = b.sy.data(), *bsz = b.sz.data();
   bool too_close = false;
+  std::size_t n = 0;
   for (int i = 0; i < p_.n_grains; ++i) {
     const double ri = rad[i], cimi = cim[i];
-    double fxi = 0, fyi = 0, fzi = 0, txi = 0, tyi = 0, tzi = 0;
     for (int k = row[i]; k < row[i + 1]; ++k) {
       const int j = partner[k];
       double dx, dy, dz;
@@ -214,23 +224,60 @@ void Engine::compute_forces() {
         continue;
       }
       too_close |= rsq < overlap_guard_sq_ * radsum * radsum;
-      const double meff = 1.0 / (cimi + cim[j]);
-      const ContactResult c =
-          evaluate_contact(law_, dt_, dx, dy, dz, rsq, ri, rad[j], meff, vx[i] - vx[j], vy[i] - vy[j],
-                           vz[i] - vz[j], wx[i], wy[i], wz[i], wx[j], wy[j], wz[j], sx[k], sy[k], sz[k]);
-      fxi += c.fx;
-      fyi += c.fy;
-      fzi += c.fz;
-      txi -= ri * c.tx;
-      tyi -= ri * c.ty;
-      tzi -= ri * c.tz;
-      fx[j] -= c.fx;
-      fy[j] -= c.fy;
-      fz[j] -= c.fz;
-      const double rj = rad[j];
-      tx[j] -= rj * c.tx;
-      ty[j] -= rj * c.ty;
-      tz[j] -= rj * c.tz;
+      bi[n] = i;
+      bj[n] = j;
+      bk[n] = k;
+      bdx[n] = dx;
+      bdy[n] = dy;
+      bdz[n] = dz;
+      brsq[n] = rsq;
+      bri[n] = ri;
+      brj[n] = rad[j];
+      bmeff[n] = 1.0 / (cimi + cim[j]);
+      bvrx[n] = vx[i] - vx[j];
+      bvry[n] = vy[i] - vy[j];
+      bvrz[n] = vz[i] - vz[j];
+      bwix[n] = wx[i];
+      bwiy[n] = wy[i];
+      bwiz[n] = wz[i];
+      bwjx[n] = wx[j];
+      bwjy[n] = wy[j];
+      bwjz[n] = wz[j];
+      bsx[n] = sx[k];
+      bsy[n] = sy[k];
+      bsz[n] = sz[k];
+      ++n;
+    }
+  }
+  overlap_flag_ = too_close;
+
+  evaluate_contacts(law_, dt_, n, b);
+
+  // Scatter, row by row in list order: the sums are those of a plain pair loop.
+  const double *bfx = b.fx.data(), *bfy = b.fy.data(), *bfz = b.fz.data();
+  const double *btx = b.tx.data(), *bty = b.ty.data(), *btz = b.tz.data();
+  std::size_t m = 0;
+  for (int i = 0; i < p_.n_grains; ++i) {
+    const double ri = rad[i];
+    double fxi = 0, fyi = 0, fzi = 0, txi = 0, tyi = 0, tzi = 0;
+    for (; m < n && bi[m] == i; ++m) {
+      const int j = bj[m], k = bk[m];
+      sx[k] = bsx[m];
+      sy[k] = bsy[m];
+      sz[k] = bsz[m];
+      fxi += bfx[m];
+      fyi += bfy[m];
+      fzi += bfz[m];
+      txi -= ri * btx[m];
+      tyi -= ri * bty[m];
+      tzi -= ri * btz[m];
+      fx[j] -= bfx[m];
+      fy[j] -= bfy[m];
+      fz[j] -= bfz[m];
+      const double rj = brj[m];
+      tx[j] -= rj * btx[m];
+      ty[j] -= rj * bty[m];
+      tz[j] -= rj * btz[m];
     }
     fx[i] += fxi;
     fy[i] += fyi;
@@ -239,7 +286,6 @@ void Engine::compute_forces() {
     ty[i] += tyi;
     tz[i] += tzi;
   }
-  overlap_flag_ = too_close;
 }
 
 void Engine::sum_plate_forces() {
@@ -490,6 +536,7 @@ void Engine::restore(const DynamicState& s) {
   plate_.Z = s.build_Z;
   place_top_plate();
   list_.build(p_, box_, skin_);
+  batch_.reserve(list_.pairs());
   list_.set_history({s.contact_i, s.contact_j, s.contact_sx, s.contact_sy, s.contact_sz});
   build_x_ = s.build_x;
   build_y_ = s.build_y;

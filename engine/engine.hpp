@@ -7,6 +7,7 @@
 #include <string>
 
 #include "engine/config.hpp"
+#include "engine/contact_batch.hpp"
 #include "engine/contact_law.hpp"
 #include "engine/neighbours.hpp"
 #include "engine/state.hpp"
@@ -95,6 +96,7 @@ class Engine {
   std::vector<double> build_x_, build_y_, build_z_;
   double build_X_ = 0, build_Z_ = 0;
   PhaseTimes times_;
+  ContactBatch batch_;
 };
 
 // Contact time of two grains and the explicit stability limit of dt.
