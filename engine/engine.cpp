@@ -188,32 +188,20 @@ void Engine::compute_forces() {
   const double* x = p_.x.data();
   const double* y = p_.y.data();
   const double* z = p_.z.data();
-  const double* vx = p_.vx.data();
-  const double* vy = p_.vy.data();
-  const double* vz = p_.vz.data();
-  const double* wx = p_.wx.data();
-  const double* wy = p_.wy.data();
-  const double* wz = p_.wz.data();
   const double* rad = p_.radius.data();
-  const double* cim = p_.contact_inv_mass.data();
   const std::int32_t* row = list_.row_start().data();
   const std::int32_t* partner = list_.partner().data();
   double* sx = list_.shear_x().data();
   double* sy = list_.shear_y().data();
   double* sz = list_.shear_z().data();
-  // Gather: the touching pairs, in list order, with everything the law needs.
+  // Gather: the touching pairs, in list order.
   ContactBatch& b = batch_;
   std::int32_t *bi = b.i.data(), *bj = b.j.data(), *bk = b.k.data();
   double *bdx = b.dx.data(), *bdy = b.dy.data(), *bdz = b.dz.data(), *brsq = b.rsq.data();
-  double *bri = b.ri.data(), *brj = b.rj.data(), *bmeff = b.meff.data();
-  double *bvrx = b.vrx.data(), *bvry = b.vry.data(), *bvrz = b.vrz.data();
-  double *bwix = b.wix.data(), *bwiy = b.wiy.data(), *bwiz = b.wiz.data();
-  double *bwjx = b.wjx.data(), *bwjy = b.wjy.data(), *bwjz = b.wjz.data();
-  double *bsx = b.sx.data(), *bsy = b.sy.data(), *bsz = b.sz.data();
   bool too_close = false;
   std::size_t n = 0;
   for (int i = 0; i < p_.n_grains; ++i) {
-    const double ri = rad[i], cimi = cim[i];
+    const double ri = rad[i];
     for (int k = row[i]; k < row[i + 1]; ++k) {
       const int j = partner[k];
       double dx, dy, dz;
@@ -231,31 +219,17 @@ void Engine::compute_forces() {
       bdy[n] = dy;
       bdz[n] = dz;
       brsq[n] = rsq;
-      bri[n] = ri;
-      brj[n] = rad[j];
-      bmeff[n] = 1.0 / (cimi + cim[j]);
-      bvrx[n] = vx[i] - vx[j];
-      bvry[n] = vy[i] - vy[j];
-      bvrz[n] = vz[i] - vz[j];
-      bwix[n] = wx[i];
-      bwiy[n] = wy[i];
-      bwiz[n] = wz[i];
-      bwjx[n] = wx[j];
-      bwjy[n] = wy[j];
-      bwjz[n] = wz[j];
-      bsx[n] = sx[k];
-      bsy[n] = sy[k];
-      bsz[n] = sz[k];
       ++n;
     }
   }
   overlap_flag_ = too_close;
 
-  evaluate_contacts(law_, dt_, n, b);
+  evaluate_contacts(law_, dt_, n, b, p_, sx, sy, sz);
 
   // Scatter, row by row in list order: the sums are those of a plain pair loop.
   const double *bfx = b.fx.data(), *bfy = b.fy.data(), *bfz = b.fz.data();
   const double *btx = b.tx.data(), *bty = b.ty.data(), *btz = b.tz.data();
+  const double *bsx = b.sx.data(), *bsy = b.sy.data(), *bsz = b.sz.data();
   std::size_t m = 0;
   for (int i = 0; i < p_.n_grains; ++i) {
     const double ri = rad[i];
@@ -274,7 +248,7 @@ void Engine::compute_forces() {
       fx[j] -= bfx[m];
       fy[j] -= bfy[m];
       fz[j] -= bfz[m];
-      const double rj = brj[m];
+      const double rj = rad[j];
       tx[j] -= rj * btx[m];
       ty[j] -= rj * bty[m];
       tz[j] -= rj * btz[m];
