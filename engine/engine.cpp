@@ -301,7 +301,7 @@ void Engine::reset_forces() {
 void Engine::step() {
   auto clock = Clock::now();
   const int ng = p_.n_grains;
-  const double hdt = 0.5 * dt_;
+  const double dt = dt_, hdt = 0.5 * dt_;  // locals: the stores below cannot alias them
   {
     double* __restrict x = p_.x.data();
     double* __restrict y = p_.y.data();
@@ -320,14 +320,16 @@ void Engine::step() {
     const double* __restrict tz = p_.tz.data();
     const double* __restrict im = p_.inv_mass.data();
     const double* __restrict ii = p_.inv_inertia.data();
+    // distinct arrays: spare GCC its alias checks, which it gives up on past ten
+#pragma GCC ivdep
     for (int i = 0; i < ng; ++i) {
       const double dtfm = hdt * im[i];
       vx[i] += dtfm * fx[i];
       vy[i] += dtfm * fy[i];
       vz[i] += dtfm * fz[i];
-      x[i] += dt_ * vx[i];
-      y[i] += dt_ * vy[i];
-      z[i] += dt_ * vz[i];
+      x[i] += dt * vx[i];
+      y[i] += dt * vy[i];
+      z[i] += dt * vz[i];
       const double dtir = hdt * ii[i];
       wx[i] += dtir * tx[i];
       wy[i] += dtir * ty[i];
@@ -336,8 +338,8 @@ void Engine::step() {
   }
   plate_.VX += hdt * plate_.FX / plate_.mass;
   plate_.VZ += hdt * plate_.FZ / plate_.mass;
-  plate_.X += dt_ * plate_.VX;
-  plate_.Z += dt_ * plate_.VZ;
+  plate_.X += dt * plate_.VX;
+  plate_.Z += dt * plate_.VZ;
   ++step_;
   place_top_plate();
   times_.integration += seconds_since(clock);
@@ -365,6 +367,7 @@ void Engine::step() {
     const double* __restrict tz = p_.tz.data();
     const double* __restrict im = p_.inv_mass.data();
     const double* __restrict ii = p_.inv_inertia.data();
+#pragma GCC ivdep
     for (int i = 0; i < ng; ++i) {
       const double dtfm = hdt * im[i];
       vx[i] += dtfm * fx[i];
