@@ -1,7 +1,9 @@
-// Physics of the engine against analytic results: a binary collision (the
-// damped linear oscillator), static and sliding friction on a plate sphere,
-// energy conservation of an undamped frictionless packing, and periodic
-// images. Every tolerance is derived from dt in the comment next to it.
+// Physics of the engine against analytic results (test 1, the contact law
+// itself, is in test_contact_law.cpp): 2. a binary collision (the damped
+// linear oscillator), 3. static and sliding friction on a plate sphere, 3b.
+// the rotational inertia in a sticking contact, 4. energy conservation of an
+// undamped frictionless packing, 5. periodic images. Every tolerance is
+// derived in the comment next to it.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -10,7 +12,6 @@
 #include <vector>
 
 #include "engine/engine.hpp"
-#include "engine/prepare.hpp"
 #include "scene_helpers.hpp"
 
 namespace {
@@ -120,8 +121,9 @@ TEST_CASE("binary collision: restitution and duration of the damped linear oscil
     // last contact evaluations each misplace at most one kick of the damping,
     // meff gamma v h, i.e. gamma h u at entry (scaled by e on the way out) and
     // gamma h e u at exit: |de| <= 2 e gamma h. The spring force starts from
-    // zero, so its misplaced impulse is at most kn (u h) h per end, i.e.
-    // (omega0 h)^2 / 2 of meff u, times (1 + e) for both ends.
+    // zero: the first evaluation's kn delta_1, delta_1 <= u h, acts at most
+    // over the half kick h/2 before the true entry, an impulse kn u h^2/2 =
+    // (omega0 h)^2/2 of meff u; likewise at exit with e u: times (1 + e).
     const double tol_e = 2 * e_th * gamma * h + (1 + e_th) * std::pow(omega0 * h, 2) / 2;
     INFO("dt = " << dt << ": t_c = " << t_c << " (predicted numerically " << t_pred << " +- " << tol_t
                  << "), e = " << e_th << " +- " << tol_e);
@@ -156,9 +158,10 @@ TEST_CASE("binary collision: restitution and duration of the damped linear oscil
 // (the friction torque is unbalanced) and rolls instead; to test sticking and
 // sliding unambiguously the grain's rotation is frozen (inverse inertia 0), as
 // the top plate's is in the model. The contact law is unchanged by this.
-// gamma_t = 20 (about critical for the tangential mode, omega_t^2 = kt/m)
-// brings the grain to rest; it does not enter the statics (v = 0) nor the
-// sliding force (the cap applies to the whole tangential force).
+// gamma_t = 20 (half the critical 2 sqrt(kt/m) = 39 of the tangential mode)
+// brings the grain to rest, amplitudes decaying as exp(-gamma_t t/2) (the
+// normal mode as exp(-gamma_n t/2)); it does not enter the statics (v = 0)
+// nor the sliding force (the cap applies to the whole tangential force).
 TEST_CASE("friction on a plate sphere: elastic below mu F_n, sliding at mu F_n", "[physics]") {
   slipfork::Config cfg = scene::small_config(4.0, 4.0);
   cfg.contact.gamma_t = 20.0;
@@ -206,7 +209,7 @@ TEST_CASE("friction on a plate sphere: elastic below mu F_n, sliding at mu F_n",
     const Split sp = split();
     REQUIRE(sp.contact_t < mu * sp.contact_n);  // the cap is never reached
   }
-  for (int k = 0; k < 2000; ++k) advance();  // 10 time units: transients decay as exp(-gamma_t t / 2) = e^-100
+  for (int k = 0; k < 2000; ++k) advance();  // 10 time units: e^-100 tangentially, e^-37 normally
   {
     // Statics of a non-rotating sphere on a sphere. The grain centre sits at
     // angle theta from the vertical at distance r = 1 - delta; the history
@@ -227,7 +230,7 @@ TEST_CASE("friction on a plate sphere: elastic below mu F_n, sliding at mu F_n",
     const double theta_meas = std::atan2(d[0], d[2]);
     // neglected: O(theta^2) ~ 1e-6 relative (theta ~ 1e-3)
     CHECK(theta_meas == Approx(theta).epsilon(1e-5));
-    CHECK(scene::norm(d) == Approx(r).epsilon(1e-9));  // r from kn delta: overlap ~1e-3, 1e-6 of it
+    CHECK(scene::norm(d) == Approx(r).epsilon(1e-9));  // r = 1 - delta: the statics fix delta ~7e-4 to O(theta^2)
     // the curvature term is resolved: the flat-support answer Fx/kt is 2.6e-3 off
     CHECK(std::fabs(d[0] - Fx / kt) > 100 * 1e-5 * d[0]);
 
@@ -286,100 +289,148 @@ TEST_CASE("friction on a plate sphere: elastic below mu F_n, sliding at mu F_n",
   }
   const Vec3 slip = sub(scene::position(p, 0), x_onset);
   // the grain slides far beyond the elastic range mu Fn / kt = 1.3e-3: with
-  // excess force ~0.2 mu Fn it moves ~0.1 mu Fn t^2 / 2 = 0.025 in t = 1
+  // the excess force 0.2 mu Fn = 0.1 it moves ~0.1 t^2 / 2 = 0.05 in t = 1
   CHECK(slip[0] > 10 * mu * Fn / kt);
   // and friction opposes the sliding
   CHECK(scene::dot(last_ft, slip) < 0);
 }
 
 // ---------------------------------------------------------------------------
+// 3b. Rotation: the tangential oscillation of a sticking contact.
+//
+// The same grain on the same plate sphere, now free to rotate, pressed by Fn
+// and sticking. With n = z, the contact-point velocity is xi' = v_x - R w_y;
+// the spring force -kt xi acts on the grain at the contact point, so
+//   m v_x' = -kt xi,  I w_y' = R kt xi  =>  xi'' = -kt (1/m + R^2/I) xi,
+// omega_t^2 = kt (1/m + R^2/I) = 3.5 kt / m for I = m d^2/10 (SPEC). Starting
+// with the rolling momentum m v_x + (I/R) w_y = 0 the grain oscillates in
+// place. Leapfrog turns omega into (2/h) asin(omega h/2) (1.4e-3 here). What
+// is left: the load tilting with the normal, -Fn x / r on the translation,
+// shifts omega^2 by -(Fn/r)(0.4/1.4)/(3.5 kt) = 4e-5, and the period is read
+// from interpolated zero crossings of xi over ~20 periods (error ~1e-5). So
+// 3e-4 relative: between the frozen-rotation value sqrt(kt/m) or a wrong
+// inertia (0.4 m d^2 gives sqrt(1.625 kt/m)) and the right one lie tens of %.
+TEST_CASE("rotation: a sticking contact oscillates at sqrt(kt (1/m + R^2/I))", "[physics]") {
+  slipfork::Config cfg = scene::small_config(4.0, 4.0);
+  cfg.contact.gamma_t = 0.0;  // undamped tangential oscillation
+  scene::Spheres s;
+  s.radius = {0.5};
+  s.mass = {1.0};
+  s.bottom_x = {2.0};
+  s.bottom_y = {2.0};
+  s.bottom_z = {0.0};
+  slipfork::Engine engine(cfg, scene::geometry(s));
+  auto& p = engine.mutable_particles();
+  const double kn = cfg.contact.kn, kt = cfg.kt_resolved(), mu = cfg.contact.mu, h = cfg.run.dt;
+  const double m = 1.0, R = 0.5, I = m * 1.0 * 1.0 / 10, Fn = 0.2;
+  // contact-point speed u0: amplitude u0/omega_t = 1.4e-4, spring force 0.05 < mu Fn = 0.1
+  const double u0 = 5e-3;
+  const double vx = u0 / (1 + m * R * R / I);  // rolling momentum zero: w_y = -m R v_x / I
+  // stored velocity = true + (h/2) A/m for the external force A = (0, 0, -Fn)
+  scene::set_grain(p, 0, {2.0, 2.0, 1.0 - Fn / kn}, {vx, 0.0, -0.5 * h * Fn / m}, {0.0, -m * R * vx / I, 0.0});
+  engine.reset_forces();
+
+  const double omega = std::sqrt(kt * (1 / m + R * R / I));
+  const double omega_num = 2 / h * std::asin(omega * h / 2);
+  double previous = 0, first_up = -1, last_up = -1;
+  int ups = 0;
+  for (int k = 1; k <= 700; ++k) {
+    engine.step();
+    p.vz[0] -= h * Fn / m;
+    const auto hist = engine.neighbours().history();
+    REQUIRE(hist.i.size() == 1);
+    const double xi = hist.sx[0];
+    // sticking throughout: the tangential force stays below the cap
+    REQUIRE(kt * std::fabs(xi) < mu * Fn);
+    if (previous < 0 && xi >= 0) {
+      const double t_up = (k - 1 + previous / (previous - xi)) * h;
+      if (first_up < 0) first_up = t_up;
+      last_up = t_up;
+      ++ups;
+    }
+    previous = xi;
+  }
+  REQUIRE(ups >= 10);
+  const double measured = 2 * pi * (ups - 1) / (last_up - first_up);
+  INFO("omega_t: measured " << measured << ", expected " << omega_num << " (continuous " << omega << ")");
+  CHECK(measured == Approx(omega_num).epsilon(3e-4));
+  // the grain oscillates in place: no rolling drift (amplitude of x is
+  // 0.4/1.4 of xi's, ~4e-5)
+  CHECK(std::fabs(p.x[0] - 2.0) < 1e-4);
+}
+
+// ---------------------------------------------------------------------------
 // 4. Energy of an undamped, frictionless packing.
 //
 // For a linear system velocity Verlet conserves exactly the modified energy
-//   H~ = E - (h^2/8) sum_b |F_b|^2 / m_b
+//   H~ = E - S,  S = (h^2/8) sum_b |F_b|^2 / m_b
 // (b over grains and the top plate, F_b the net force on b; for one
-// oscillator: v^2/2 + omega^2 x^2 (1 - (omega h)^2/4)/2). So the total energy
-// E = H~ + S with S = (h^2/8) sum |F|^2/m >= 0 oscillates, never drifts, and
-// S <= (h^2/8) omega_max^2 2 U <= (omega_max h)^2 / 4 E_th about a static
-// packing holding thermal energy E_th: relative fluctuation O((omega h)^2).
-// A packing under load, shaken with thermal velocities small enough that
-// contacts neither open nor close (amplitude v/omega0 ~ 2e-6 against overlaps
-// ~1e-3), is such a linear system to O(amplitude/overlap) = O(1e-3).
+// oscillator H~ = v^2/2 + omega^2 x^2 (1 - (omega h)^2/4)/2). So the total
+// energy E = H~ + S oscillates with S >= 0, never drifts, and since
+// S <= (h^2/8) omega_max^2 2 U <= (omega_max h)^2/4 E_th about a static
+// packing holding thermal energy E_th, its relative fluctuation is
+// O((omega h)^2).
+// The packing: 3 layers of 8 x 8 grains, each in the hollow of four below and
+// four above (a body-centred tetragonal stacking, lateral spacing a = 1.05 so
+// that neighbours in a layer do not touch), between plates of 8 x 8 spheres
+// on the same lattice, under the paper's load P0 = 1. Every contact carries
+// the same force f, with 4 f cos(phi) = P0 Lx Ly / 64, so the positions below
+// are the exact static equilibrium, and all 1024 contacts have the same overlap
+// delta ~ 3e-4. Thermal velocities v_th = 1e-3 give displacements ~ v_th /
+// omega0 ~ 2e-5, well inside delta: no contact opens or closes, and the system
+// is linear up to the geometric anharmonicity, O(displacement / r) ~ 1e-4 of
+// S. (A random packing from prepare() is not a linear system: its rattlers
+// and weakest contacts open and close under any thermal motion, and each such
+// event changes H~ by a phase-dependent amount, measured at 3 to 36 % of S
+// depending on the seed; it would make the bounds below seed-dependent.)
 TEST_CASE("undamped frictionless packing conserves energy over 1e5 steps", "[physics]") {
-  slipfork::Config prep_cfg;
-  prep_cfg.grains.n = 200;
-  prep_cfg.box.lx = 8.0;
-  prep_cfg.box.ly = 8.0;
-  prep_cfg.contact.mu = 0.0;
-  prep_cfg.drive.vd = 0.0;  // the anchor never moves: the spring is conservative
-  slipfork::validate(prep_cfg);
-  const slipfork::Engine prepared = slipfork::prepare(prep_cfg);
-
-  slipfork::Config cfg = prep_cfg;
+  const int nc = 8, layers = 3;
+  const double a = 1.05, L = nc * a;
+  slipfork::Config cfg = scene::small_config(L, L);
+  cfg.load.p0 = 1.0;
   cfg.contact.gamma_n = 0.0;
   cfg.contact.gamma_t = 0.0;
+  cfg.contact.mu = 0.0;
+  cfg.drive.vd = 0.0;  // the anchor never moves: the drive spring is conservative
   slipfork::validate(cfg);
-  slipfork::Engine engine(cfg, prepared.geometry());
-  engine.restore(prepared.capture());
+  const double kn = cfg.contact.kn, h = cfg.run.dt;
+
+  // equilibrium: contact distance r = 1 - f/kn, layer spacing H = sqrt(r^2 - a^2/2)
+  double r = 1, H = 0;
+  for (int it = 0; it < 100; ++it) {
+    H = std::sqrt(r * r - a * a / 2);
+    const double f = cfg.load.p0 * L * L / (nc * nc) / (4 * H / r);
+    r = 1 - f / kn;
+  }
+  scene::Spheres s;
+  for (int k = 0; k < layers * nc * nc; ++k) {
+    s.radius.push_back(0.5);
+    s.mass.push_back(1.0);
+  }
+  for (int j = 0; j < nc; ++j)
+    for (int i = 0; i < nc; ++i) {
+      s.bottom_x.push_back((i + 0.5) * a);
+      s.bottom_y.push_back((j + 0.5) * a);
+      s.bottom_z.push_back(0.0);
+      s.top_x.push_back((i + 0.5) * a);  // above the third layer, which sits on the lattice points
+      s.top_y.push_back((j + 0.5) * a);
+    }
+  s.top_mass = nc * nc;  // plates.sphere_mass = 1 per sphere
+  slipfork::Engine engine(cfg, scene::geometry(s));
   auto& p = engine.mutable_particles();
-  const double h = cfg.run.dt;
-
-  // Contacts of the static packing: who touches whom, and an a priori
-  // omega_max by block Gershgorin on M^-1/2 K M^-1/2: each touching pair adds
-  // k_c (1/m_b + 1/sqrt(m_b m_other)) to body b's row (a fixed plate sphere
-  // adds k_c / m_b), k_c = kn (1 + delta/r) including the geometric stiffness
-  // of the compressed contact.
-  double omega_max2 = 0;
-  std::vector<int> contacts(p.total(), 0);
-  {
-    const auto& row = engine.neighbours().row_start();
-    const auto& partner = engine.neighbours().partner();
-    std::vector<double> gersh(p.total(), 0.0);
-    const double plate_mass = engine.plate().mass;
-    auto body_mass = [&](int k) { return k < p.n_grains ? 1.0 / p.inv_mass[k] : plate_mass; };
-    double plate_row = 0;
-    for (int i = 0; i < p.n_grains; ++i)
-      for (int k = row[i]; k < row[i + 1]; ++k) {
-        const int j = partner[k];
-        double dx = p.x[i] - p.x[j], dy = p.y[i] - p.y[j];
-        dx = slipfork::minimum_image(dx, cfg.box.lx, cfg.box.lx / 2);
-        dy = slipfork::minimum_image(dy, cfg.box.ly, cfg.box.ly / 2);
-        const double r = std::sqrt(dx * dx + dy * dy + std::pow(p.z[i] - p.z[j], 2));
-        const double delta = p.radius[i] + p.radius[j] - r;
-        if (delta <= 0) continue;
-        ++contacts[i];
-        ++contacts[j];
-        const double kc = cfg.contact.kn * (1 + delta / r);
-        const double mi = body_mass(i);
-        const bool fixed = j >= p.n_grains && j < p.first_top();
-        const bool top = j >= p.first_top();
-        const double mj = fixed ? 0.0 : body_mass(j);
-        gersh[i] += kc * (1 / mi + (fixed ? 0.0 : 1 / std::sqrt(mi * mj)));
-        if (!fixed) {
-          if (top) plate_row += kc * (1 / mj + 1 / std::sqrt(mi * mj));
-          else gersh[j] += kc * (1 / mj + 1 / std::sqrt(mi * mj));
-        }
-      }
-    omega_max2 = std::max(*std::max_element(gersh.begin(), gersh.end()), plate_row);
-  }
-
-  // Thermal velocities for the grains of the force network. Rattlers (grains
-  // without a contact, free in their cages) are left at rest: given a
-  // velocity they would cross their cage and collide, and every collision
-  // changes the energy by a phase-dependent O(h) fraction (velocity Verlet
-  // has no modified energy across a contact opening or closing).
   slipfork::Rng rng(12345);
-  const double v_th = 1e-4;
-  int rattlers = 0;
-  for (int i = 0; i < p.n_grains; ++i) {
-    const bool rattler = contacts[i] == 0;
-    rattlers += rattler;
-    p.vx[i] = rattler ? 0.0 : v_th * (2 * rng.uniform() - 1);
-    p.vy[i] = rattler ? 0.0 : v_th * (2 * rng.uniform() - 1);
-    p.vz[i] = rattler ? 0.0 : v_th * (2 * rng.uniform() - 1);
-  }
-  REQUIRE(rattlers < p.n_grains / 10);
-  engine.reset_forces();  // forces of the undamped law (the stored ones carry prep damping)
+  const double v_th = 1e-3;
+  int g = 0;
+  for (int l = 1; l <= layers; ++l)
+    for (int j = 0; j < nc; ++j)
+      for (int i = 0; i < nc; ++i, ++g) {
+        const double off = l % 2 == 1 ? 0.0 : 0.5;
+        scene::set_grain(p, g, {(i + off) * a, (j + off) * a, l * H},
+                         {v_th * (2 * rng.uniform() - 1), v_th * (2 * rng.uniform() - 1), v_th * (2 * rng.uniform() - 1)});
+      }
+  engine.mutable_plate().Z = (layers + 1) * H;
+  engine.start_drive();  // spring attached, unstretched; vd = 0
+  engine.reset_forces();
 
   auto S = [&] {
     double sum = 0;
@@ -389,11 +440,33 @@ TEST_CASE("undamped frictionless packing conserves energy over 1e5 steps", "[phy
     sum += (plate.FX * plate.FX + plate.FZ * plate.FZ) / plate.mass;
     return h * h / 8 * sum;
   };
+  // the construction is the static equilibrium: net forces vanish to rounding
+  REQUIRE(S() < 1e-20);
+  auto touching = [&] {
+    int n = 0;
+    const auto& row = engine.neighbours().row_start();
+    const auto& partner = engine.neighbours().partner();
+    for (int i = 0; i < p.n_grains; ++i)
+      for (int k = row[i]; k < row[i + 1]; ++k) {
+        const int j = partner[k];
+        const double dx = slipfork::minimum_image(p.x[i] - p.x[j], L, L / 2);
+        const double dy = slipfork::minimum_image(p.y[i] - p.y[j], L, L / 2);
+        const double dz = p.z[i] - p.z[j];
+        n += dx * dx + dy * dy + dz * dz < std::pow(p.radius[i] + p.radius[j], 2);
+      }
+    return n;
+  };
+  const int n_contacts = (layers + 1) * 4 * nc * nc;  // 4 per sphere at each of the 4 interfaces
+  REQUIRE(touching() == n_contacts);
 
-  const double E0 = engine.total_energy(), S0 = S(), K0 = engine.kinetic_energy();
-  // started at the static packing (residual net forces: S0 ~ 1e-12): the
-  // thermal energy is the kinetic energy given
-  const double E_th = K0;
+  // A priori omega_max: block Gershgorin on M^-1/2 K M^-1/2, each contact
+  // adding k_c (1/m_b + 1/sqrt(m_b m_other)) to body b's row (a fixed plate
+  // sphere: k_c / m_b), k_c = kn (1 + delta/r) with the geometric stiffness.
+  // The middle layer has the largest row: 8 contacts x 2 kc / m.
+  const double kc = kn * (1 + (1 - r) / r);
+  const double omega_max2 = 16 * kc / 1.0;
+
+  const double E0 = engine.total_energy(), S0 = S(), E_th = engine.kinetic_energy();
   const std::int64_t steps = 100000, every = 10;
   double max_dev = 0, max_S = S0, max_dev_modified = 0;
   double st = 0, se = 0, stt = 0, ste = 0;
@@ -417,19 +490,20 @@ TEST_CASE("undamped frictionless packing conserves energy over 1e5 steps", "[phy
   INFO("E_th " << E_th << ", max |E - E0| " << max_dev << ", max S " << max_S << ", max |H~ - H~0| "
                << max_dev_modified << ", trend " << trend << ", (omega_max h)^2/4 " << omega_max2 * h * h / 4
                << ", observed 4 max S / E_th " << 4 * max_S / E_th);
+  CHECK(touching() == n_contacts);  // no contact opened: the linear regime held
 
   // fluctuation: O((omega h)^2) relative, with the a priori omega_max
-  CHECK(max_dev <= omega_max2 * h * h / 4 * E_th * 1.01);
-  // the fluctuation is the modified-energy oscillation: H~ = E - S is
-  // constant up to the anharmonic part, O(amplitude / overlap) = O(1e-3) of
-  // S (amplitude v_th / omega0 ~ 2e-6, and the weakest contacts, whose overlap
-  // is comparable, open and close); allowed 1e-2
-  CHECK(max_dev_modified <= 1e-2 * max_S);
+  CHECK(max_dev <= omega_max2 * h * h / 4 * E_th);
+  // the fluctuation is the modified-energy oscillation: H~ = E - S stays
+  // constant up to the anharmonic part, O(displacement / r) ~ 1e-4 of S;
+  // allowed 1e-3 (the rounding floor of E ~ 190, ~1e-11, is 1e-5 of S)
+  CHECK(max_dev_modified <= 1e-3 * max_S);
   // no secular drift: the trend of E over the whole run is below the same
-  // anharmonic fraction of the O(h^2) fluctuation amplitude
-  CHECK(std::fabs(trend) <= 1e-2 * max_S);
-  // the fluctuation is really resolved (not zero because nothing moved)
-  CHECK(max_S > 1e-3 * E_th);
+  // anharmonic fraction of the O(h^2) fluctuation amplitude (a first-order
+  // integrator error would accumulate ~ omega h E_th per period instead)
+  CHECK(std::fabs(trend) <= 1e-3 * max_S);
+  // the fluctuation is resolved: S is not swamped by rounding
+  CHECK(max_S > 1e-2 * E_th);
 }
 
 // ---------------------------------------------------------------------------
@@ -437,19 +511,19 @@ TEST_CASE("undamped frictionless packing conserves energy over 1e5 steps", "[phy
 // the y boundary and across the corner must interact exactly as the same pair
 // in the interior: with dyadic coordinates the minimum-image separation is
 // exact, so the first force evaluation agrees bit for bit. The pairs then
-// drift together with a common velocity (the crossing pair crosses a boundary
-// and the list is rebuilt with wrapped coordinates, carrying the history):
-// the relative motion must stay the same to rounding. Positions of size up to
-// lx = 4 round at ulp(4) = 8.9e-16 per step where the interior ones may round
-// at ulp(2): over 20 steps separations may differ by ~20 ulp(4) = 2e-14
-// (allowed 1e-13), forces by kn 2e-14 = 3e-11 against their ~20 (overlap
-// ~0.015): allowed 1e-11 relative to the force (1e-12 for history, whose
-// increments v dt do not see the positions' rounding... but the rotation back
-// into the tangent plane does: same 1e-11).
+// drift fast together: the crossing grains leave [0, l) (the minimum image
+// handles it), and the rebuild at step 8 wraps them while still touching (the
+// history must be carried over). The relative motion must stay the same to
+// rounding: coordinates up to lx = 4 round at ulp(4) = 8.9e-16 per step where
+// the interior ones round at ulp(2), so over 20 steps separations may differ
+// by ~20 ulp(4) = 2e-14 (allowed 1e-13); forces, torques and the history,
+// linear in them at kn = 1350 against |F| ~ 20 (overlap 0.015), by ~1e-12 of
+// their size (allowed 1e-11).
 namespace {
 
 struct PairRun {
   std::vector<Vec3> separation, force_i, torque_i, history;
+  bool wrapped_while_touching = false;  // a grain's image counter moved during the contact
 };
 
 PairRun run_pair(const Vec3& xi, const Vec3& xj, int steps) {
@@ -477,6 +551,8 @@ PairRun run_pair(const Vec3& xi, const Vec3& xj, int steps) {
     out.torque_i.push_back(scene::torque(p, 0));
     const auto h = engine.neighbours().history();
     out.history.push_back(h.i.empty() ? Vec3{0, 0, 0} : Vec3{h.sx[0], h.sy[0], h.sz[0]});
+    const bool wrapped = p.image_x[0] != 0 || p.image_x[1] != 0 || p.image_y[0] != 0 || p.image_y[1] != 0;
+    out.wrapped_while_touching |= wrapped && scene::norm(scene::force(p, 0)) > 0;
   };
   record();
   for (int k = 0; k < steps; ++k) {
@@ -491,10 +567,11 @@ PairRun run_pair(const Vec3& xi, const Vec3& xj, int steps) {
 TEST_CASE("periodic images: pairs across the x, y boundaries and the corner act as in the interior", "[physics]") {
   // interior pair: separation (0.8125, 0.25, 0.5), r = 0.986: overlap 0.014
   const Vec3 xi{2.125, 2.25, 2.0}, xj{1.3125, 2.0, 1.5};
-  const int steps = 20;  // 0.1 time units: the contact opens and closes again, the
+  const int steps = 20;  // 0.1 time units: 8 steps of contact, then apart; the
                          // interior pair moves by (-0.6, 0.45) and stays interior
   const PairRun interior = run_pair(xi, xj, steps);
   REQUIRE(scene::norm(interior.force_i[0]) > 1.0);  // the pair touches
+  REQUIRE_FALSE(interior.wrapped_while_touching);
 
   struct Shift {
     const char* name;
@@ -510,6 +587,7 @@ TEST_CASE("periodic images: pairs across the x, y boundaries and the corner act 
   for (const auto& sh : shifts) {
     INFO(sh.name);
     const PairRun run = run_pair(sh.xi, sh.xj, steps);
+    CHECK(run.wrapped_while_touching);  // the rebuild wrapped a grain mid-contact
     // first evaluation: the same bits
     for (int c = 0; c < 3; ++c) {
       CHECK(run.separation[0][c] == interior.separation[0][c]);
