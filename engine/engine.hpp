@@ -61,10 +61,13 @@ class Engine {
   const PhaseTimes& times() const { return times_; }
 
   DynamicState capture() const;
+  // Snapshots are of driven trajectories, so the drive spring is attached.
   void restore(const DynamicState& s);
 
-  // Sets grain positions/velocities directly (preparation, tests) and
-  // recomputes forces from scratch with fresh history.
+  // After positions/velocities were set directly (preparation, tests):
+  // rebuilds the list with fresh history and evaluates forces. Unlike LAMMPS's
+  // setup pass this evaluation also advances the springs by v_t dt, which is
+  // nothing when the velocities are zero, as in the preparation.
   void reset_forces();
   Particles& mutable_particles() { return p_; }
   TopPlate& mutable_plate() { return plate_; }

@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
   export_cmd->add_option("-o", exp.out, "output file")->required();
 
   // CLI11 would only say a subcommand is required; name the word instead.
-  const auto known = app.get_subcommands([](const CLI::App* sub) { return true; });
+  const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
     std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, info or export)\n";
