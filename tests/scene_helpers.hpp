@@ -37,6 +37,17 @@ struct Spheres {
   double top_mass = 1.0;  // > 0 even without top spheres: the plate is integrated
 };
 
+// One unit grain and one bottom-plate sphere at (2, 2, 0), nothing else.
+inline Spheres grain_on_bottom_sphere() {
+  Spheres s;
+  s.radius = {0.5};
+  s.mass = {1.0};
+  s.bottom_x = {2.0};
+  s.bottom_y = {2.0};
+  s.bottom_z = {0.0};
+  return s;
+}
+
 inline slipfork::SceneGeometry geometry(const Spheres& s) {
   slipfork::SceneGeometry g;
   g.grain_radius = s.radius;

@@ -165,13 +165,7 @@ TEST_CASE("binary collision: restitution and duration of the damped linear oscil
 TEST_CASE("friction on a plate sphere: elastic below mu F_n, sliding at mu F_n", "[physics]") {
   slipfork::Config cfg = scene::small_config(4.0, 4.0);
   cfg.contact.gamma_t = 20.0;
-  scene::Spheres s;
-  s.radius = {0.5};
-  s.mass = {1.0};
-  s.bottom_x = {2.0};
-  s.bottom_y = {2.0};
-  s.bottom_z = {0.0};
-  slipfork::Engine engine(cfg, scene::geometry(s));
+  slipfork::Engine engine(cfg, scene::geometry(scene::grain_on_bottom_sphere()));
   auto& p = engine.mutable_particles();
   const double kn = cfg.contact.kn, kt = cfg.kt_resolved(), mu = cfg.contact.mu, dt = cfg.run.dt;
   const double Fn = 1.0;
@@ -313,13 +307,7 @@ TEST_CASE("friction on a plate sphere: elastic below mu F_n, sliding at mu F_n",
 TEST_CASE("rotation: a sticking contact oscillates at sqrt(kt (1/m + R^2/I))", "[physics]") {
   slipfork::Config cfg = scene::small_config(4.0, 4.0);
   cfg.contact.gamma_t = 0.0;  // undamped tangential oscillation
-  scene::Spheres s;
-  s.radius = {0.5};
-  s.mass = {1.0};
-  s.bottom_x = {2.0};
-  s.bottom_y = {2.0};
-  s.bottom_z = {0.0};
-  slipfork::Engine engine(cfg, scene::geometry(s));
+  slipfork::Engine engine(cfg, scene::geometry(scene::grain_on_bottom_sphere()));
   auto& p = engine.mutable_particles();
   const double kn = cfg.contact.kn, kt = cfg.kt_resolved(), mu = cfg.contact.mu, h = cfg.run.dt;
   const double m = 1.0, R = 0.5, I = m * 1.0 * 1.0 / 10, Fn = 0.2;
