@@ -197,6 +197,19 @@ int info_command(const std::string& path, std::ostream& out) {
   return 0;
 }
 
+int series_command(const std::string& path, std::ostream& out) {
+  const Series s = TrajectoryFile(path).series();
+  out << "step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy\n";
+  char line[512];
+  for (std::size_t k = 0; k < s.size(); ++k) {
+    std::snprintf(line, sizeof line, "%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+                  static_cast<long long>(s.step[k]), s.t[k], s.X[k], s.Z[k], s.V_x[k], s.X_a[k], s.sigma[k], s.W[k],
+                  s.kinetic_energy[k]);
+    out << line;
+  }
+  return 0;
+}
+
 int export_command(const ExportOptions& options) {
   if (options.format != "lammps-data")
     throw InputError("--format '" + options.format + "': expected lammps-data");

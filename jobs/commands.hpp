@@ -24,6 +24,8 @@ int run_command(const RunOptions& options);
 
 int slips_command(const std::string& path, std::optional<double> threshold, std::ostream& out);
 int info_command(const std::string& path, std::ostream& out);
+// The time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy.
+int series_command(const std::string& path, std::ostream& out);
 
 struct ExportOptions {
   std::string path;

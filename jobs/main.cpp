@@ -34,6 +34,10 @@ int main(int argc, char** argv) {
   auto* info_cmd = app.add_subcommand("info", "configuration, versions, time range and snapshot times");
   info_cmd->add_option("file", info_path, "trajectory file")->required();
 
+  std::string series_path;
+  auto* series_cmd = app.add_subcommand("series", "the time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy");
+  series_cmd->add_option("trajectory", series_path, "trajectory file")->required();
+
   ExportOptions exp;
   auto* export_cmd = app.add_subcommand("export", "the state at a snapshot time as another program's input");
   export_cmd->add_option("trajectory", exp.path, "trajectory file")->required();
@@ -45,7 +49,7 @@ int main(int argc, char** argv) {
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
-    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, info or export)\n";
+    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info or export)\n";
     return kExitBadInput;
   }
   try {
@@ -59,6 +63,7 @@ int main(int argc, char** argv) {
     if (*run_cmd) return run_command(run);
     if (*slips_cmd) return slips_command(slips_path, threshold, std::cout);
     if (*info_cmd) return info_command(info_path, std::cout);
+    if (*series_cmd) return series_command(series_path, std::cout);
     if (*export_cmd) return export_command(exp);
   } catch (const InputError& e) {
     std::cerr << "slipfork: " << e.what() << "\n";

@@ -93,3 +93,32 @@ TEST_CASE("export writes a LAMMPS data file whose numbers round-trip the snapsho
   CHECK(top == p.n_top);
   fs::remove_all(dir);
 }
+
+TEST_CASE("series prints the stored time series as CSV with exact numbers", "[export]") {
+  const fs::path dir = scratch_dir("series");
+  const std::string traj = (dir / "t.h5").string();
+  REQUIRE(run_slipfork("run --set grains.n=200 --set box.lx=8 --set box.ly=5 --until 1 --series-every 10 --out " + traj) == 0);
+  std::string out;
+  REQUIRE(run_slipfork("series " + traj, nullptr, &out) == 0);
+  std::istringstream lines(out);
+  std::string line;
+  std::getline(lines, line);
+  CHECK(line == "step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy");
+  const Series s = TrajectoryFile(traj).series();
+  REQUIRE(s.size() == 21);  // steps 0, 10, ..., 200
+  for (std::size_t k = 0; k < s.size(); ++k) {
+    REQUIRE(std::getline(lines, line));
+    std::vector<double> v;
+    std::istringstream fields(line);
+    std::string token;
+    while (std::getline(fields, token, ',')) v.push_back(std::strtod(token.c_str(), nullptr));
+    REQUIRE(v.size() == 9);
+    CHECK(v[0] == static_cast<double>(s.step[k]));
+    CHECK(v[1] == s.t[k]);
+    CHECK(v[2] == s.X[k]);
+    CHECK(v[4] == s.V_x[k]);
+    CHECK(v[6] == s.sigma[k]);
+    CHECK(v[7] == s.W[k]);
+  }
+  fs::remove_all(dir);
+}
