@@ -35,6 +35,11 @@ add_library(slipfork_core STATIC
   engine/trajectory_file.cpp
   engine/lammps_export.cpp
   analysis/slips.cpp
+  analysis/layers.cpp
+  analysis/correlation.cpp
+  replica/perturbation.cpp
+  replica/fork.cpp
+  replica/replica.cpp
   jobs/commands.cpp
   jobs/progress.cpp
 )

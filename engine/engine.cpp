@@ -271,6 +271,12 @@ void Engine::sum_plate_forces() {
   }
   plate_.FX = sum_x + (spring_on_ ? -kd_ * (plate_.X - anchor()) : 0.0);
   plate_.FZ = sum_z - load_force_;
+  if (forcing_) {
+    double extra_x = 0, extra_z = 0;
+    forcing_(step_, extra_x, extra_z);
+    plate_.FX += extra_x;
+    plate_.FZ += extra_z;
+  }
 }
 
 void Engine::apply_viscous_damping() {

@@ -3,6 +3,7 @@
 // One step is velocity Verlet as LAMMPS fix nve/sphere.
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
 
@@ -39,6 +40,16 @@ class Engine {
   void set_viscous_damping(double rate) { viscous_damping_ = rate; }
   // Re-anchors the spring at the plate (unstretched) and resets time to 0.
   void start_drive();
+  // Stops the drive: the anchor stays at `anchor` (a replica passes X_a of
+  // its fork, computed on the master's time grid) whatever the time.
+  void stop_drive(double anchor) {
+    anchor0_ = anchor;
+    vd_ = 0.0;
+  }
+  // An extra force on the top plate as a function of the step (a replica's
+  // perturbation); none by default, and then nothing is evaluated.
+  using PlateForcing = std::function<void(std::int64_t step, double& fx, double& fz)>;
+  void set_plate_forcing(PlateForcing forcing) { forcing_ = std::move(forcing); }
 
   std::int64_t step_count() const { return step_; }
   double time() const { return static_cast<double>(step_) * dt_; }
@@ -46,6 +57,7 @@ class Engine {
   double anchor() const;  // X_a(t)
   // Fault width W: top plate minus bottom plate (sphere centres).
   double width() const { return plate_.Z - bottom_height_; }
+  double bottom_height() const { return bottom_height_; }
   double shear_stress() const { return kd_ * (anchor() - plate_.X) / (box_.lx * box_.ly); }
   double kinetic_energy() const;  // grains, translation + rotation
   // Total mechanical energy (grains, plate, contact springs, the normal
@@ -95,6 +107,7 @@ class Engine {
   double bottom_height_ = 0;
   bool spring_on_ = false;
   double viscous_damping_ = 0;
+  PlateForcing forcing_;
   bool overlap_flag_ = false;
   std::vector<double> build_x_, build_y_, build_z_;
   double build_X_ = 0, build_Z_ = 0;

@@ -192,6 +192,34 @@ SceneGeometry TrajectoryFile::geometry() const {
   }
 }
 
+DynamicState TrajectoryFile::latest_intact_snapshot(std::int64_t max_step) const {
+  const auto steps = snapshot_steps();
+  bool skipped = false;
+  for (auto it = steps.rbegin(); it != steps.rend(); ++it) {
+    if (*it > max_step) continue;
+    try {
+      DynamicState state = snapshot(*it);
+      if (skipped)
+        std::fprintf(stderr, "%s: using the previous intact snapshot, step %lld (t = %g)\n", path_.c_str(),
+                     static_cast<long long>(*it), static_cast<double>(*it) * header_.config.run.dt);
+      return state;
+    } catch (const DamagedSnapshot& e) {
+      std::fprintf(stderr, "%s: snapshot at step %lld (t = %g) is damaged (%s); refusing it\n", path_.c_str(),
+                   static_cast<long long>(*it), static_cast<double>(*it) * header_.config.run.dt, e.what());
+      skipped = true;
+    }
+  }
+  throw InputError(path_ + ": no intact snapshot at or before step " + std::to_string(max_step));
+}
+
+SceneGeometry TrajectoryFile::intact_geometry() const {
+  try {
+    return geometry();
+  } catch (const DamagedSnapshot& e) {
+    throw InputError(path_ + ": the scene geometry is damaged (" + e.what() + ")");
+  }
+}
+
 Series TrajectoryFile::series() const {
   Handle file = open_file(path_);
   h5::QuietErrors quiet;

@@ -49,6 +49,12 @@ class TrajectoryFile {
   DynamicState snapshot(std::int64_t step) const;     // throws DamagedSnapshot
   SceneGeometry geometry() const;                     // throws DamagedSnapshot
   Series series() const;
+  // The newest intact snapshot at or before max_step. A damaged one is
+  // reported on stderr and the previous one is tried; InputError when none
+  // is left.
+  DynamicState latest_intact_snapshot(std::int64_t max_step) const;
+  // The geometry, or InputError naming the file when it is damaged.
+  SceneGeometry intact_geometry() const;
 
   // Writes a new file with its first series rows and snapshot in one atomic
   // step, so no file without a snapshot ever exists.

@@ -3,6 +3,8 @@
 #include <sys/stat.h>
 
 #include <cmath>
+#include <limits>
+#include <numbers>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -14,6 +16,8 @@
 #include "engine/snapshot.hpp"
 #include "engine/trajectory_file.hpp"
 #include "jobs/progress.hpp"
+#include "replica/fork.hpp"
+#include "replica/replica.hpp"
 
 namespace slipfork {
 namespace {
@@ -68,28 +72,9 @@ Resumed resume(const RunOptions& options) {
       throw InputError(options.out + " exists and was made with another configuration (keys " + join(differ) +
                        "); resume it without --config/--set, or write to a new --out");
   }
-  SceneGeometry geometry;
-  try {
-    geometry = file.geometry();
-  } catch (const DamagedSnapshot& e) {
-    throw InputError(options.out + ": the scene geometry is damaged (" + e.what() + ")");
-  }
-  const auto steps = file.snapshot_steps();
-  for (auto it = steps.rbegin(); it != steps.rend(); ++it) {
-    try {
-      const DynamicState state = file.snapshot(*it);
-      Engine engine(header.config, geometry);
-      engine.restore(state);
-      if (it != steps.rbegin())
-        std::fprintf(stderr, "%s: resuming from the previous intact snapshot, step %lld (t = %g)\n",
-                     options.out.c_str(), static_cast<long long>(*it), engine.time());
-      return {header.config, std::move(engine), header};
-    } catch (const DamagedSnapshot& e) {
-      std::fprintf(stderr, "%s: snapshot at step %lld (t = %g) is damaged (%s); refusing it\n", options.out.c_str(),
-                   static_cast<long long>(*it), static_cast<double>(*it) * header.config.run.dt, e.what());
-    }
-  }
-  throw InputError(options.out + ": no intact snapshot to resume from");
+  Engine engine(header.config, file.intact_geometry());
+  engine.restore(file.latest_intact_snapshot(std::numeric_limits<std::int64_t>::max()));
+  return {header.config, std::move(engine), header};
 }
 
 }  // namespace
@@ -205,6 +190,64 @@ int series_command(const std::string& path, std::ostream& out) {
     std::snprintf(line, sizeof line, "%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
                   static_cast<long long>(s.step[k]), s.t[k], s.X[k], s.Z[k], s.V_x[k], s.X_a[k], s.sigma[k], s.W[k],
                   s.kinetic_energy[k]);
+    out << line;
+  }
+  return 0;
+}
+
+namespace {
+
+void print_fork(const ForkPoint& fork) {
+  std::fprintf(stderr, "fork at t = %g (step %lld): %s; sigma(t)/P0 = %.6g, X_a(t) = %.10g\n", fork.time,
+               static_cast<long long>(fork.step),
+               fork.replayed_steps == 0 ? "from its snapshot"
+                                        : ("replayed " + std::to_string(fork.replayed_steps) + " steps from the snapshot before").c_str(),
+               fork.sigma / fork.config.load.p0, fork.anchor);
+}
+
+}  // namespace
+
+int fork_command(const ForkOptions& o, std::ostream& out) {
+  Perturbation p;
+  p.kind = parse_kind(o.kind);
+  p.shape = parse_shape(o.shape);
+  if (o.omega.has_value() == o.pulses.has_value()) throw InputError("give exactly one of --omega and --pulses");
+  if (!(o.tau > 0)) throw InputError("--tau must be > 0");
+  if (o.pulses && !(*o.pulses > 0)) throw InputError("--pulses must be > 0");
+  p.tau = o.tau;
+  p.omega = o.omega ? *o.omega : omega_of_pulses(*o.pulses, o.tau);
+  if (!(p.omega > 0)) throw InputError("--omega must be > 0");
+  if (!(o.alpha >= 0)) throw InputError("--alpha must be >= 0");
+  p.alpha = o.alpha;
+  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
+  print_fork(fork);
+  ReferenceCache cache;
+  const Response r = respond(fork, p, cache);
+  std::fprintf(stderr, "%s %s, omega = %.6g (n = %.4g pulses over tau = %g), alpha = %g; step dt/%lld\n",
+               kind_name(p.kind).c_str(), shape_name(p.shape).c_str(), p.omega, p.omega * p.tau / (2 * std::numbers::pi), p.tau,
+               p.alpha, static_cast<long long>(r.k));
+  char line[128];
+  out << "z,dx,response\n";
+  for (const auto& layer : r.layers) {
+    std::snprintf(line, sizeof line, "%d,%.10g,%.10g\n", layer.layer, layer.dx, layer.dx / r.normalisation);
+    out << line;
+  }
+  std::snprintf(line, sizeof line, "top,%.10g,%.10g\n", r.dX, r.dX / r.normalisation);
+  out << line;
+  std::snprintf(line, sizeof line, "dz_top,%.10g,%.10g\n", r.dZ, r.dZ / r.normalisation);
+  out << line;
+  return 0;
+}
+
+int relax_command(const RelaxOptions& o, std::ostream& out) {
+  if (!(o.window > 0)) throw InputError("--window must be > 0");
+  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
+  print_fork(fork);
+  const Relaxation r = relax(fork, o.window, o.every);
+  char line[96];
+  out << "lag,C\n";
+  for (std::size_t k = 0; k < r.lag.size(); ++k) {
+    std::snprintf(line, sizeof line, "%.10g,%.10g\n", r.lag[k], r.C[k]);
     out << line;
   }
   return 0;

@@ -27,6 +27,27 @@ int info_command(const std::string& path, std::ostream& out);
 // The time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy.
 int series_command(const std::string& path, std::ostream& out);
 
+struct ForkOptions {
+  std::string path;
+  double at = 0;
+  std::string kind, shape = "train";
+  std::optional<double> omega, pulses;
+  double alpha = 0;
+  double tau = 10;
+};
+// CSV z,dx,response: one row per layer, then `top` (the plate's Delta X) and
+// `dz_top` (its Delta Z).
+int fork_command(const ForkOptions& options, std::ostream& out);
+
+struct RelaxOptions {
+  std::string path;
+  double at = 0;
+  double window = 20;
+  std::int64_t every = 10;
+};
+// CSV lag,C.
+int relax_command(const RelaxOptions& options, std::ostream& out);
+
 struct ExportOptions {
   std::string path;
   double at = 0;

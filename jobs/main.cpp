@@ -38,6 +38,24 @@ int main(int argc, char** argv) {
   auto* series_cmd = app.add_subcommand("series", "the time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy");
   series_cmd->add_option("trajectory", series_path, "trajectory file")->required();
 
+  ForkOptions fork;
+  auto* fork_cmd = app.add_subcommand("fork", "a perturbed replica at time T against its reference: CSV z,dx,response");
+  fork_cmd->add_option("trajectory", fork.path, "trajectory file")->required();
+  fork_cmd->add_option("--at", fork.at, "fork time (whole steps)")->required();
+  fork_cmd->add_option("--kind", fork.kind, "P+, P-, sigma+ or sigma-")->required();
+  fork_cmd->add_option("--shape", fork.shape, "train, single or sine (default train)");
+  fork_cmd->add_option("--omega", fork.omega, "angular frequency");
+  fork_cmd->add_option("--pulses", fork.pulses, "number of pulses over tau (omega = 2 pi n / tau)");
+  fork_cmd->add_option("--alpha", fork.alpha, "amplitude relative to P0 or sigma(t)")->required();
+  fork_cmd->add_option("--tau", fork.tau, "duration of the replica (default 10)");
+
+  RelaxOptions relax;
+  auto* relax_cmd = app.add_subcommand("relax", "a relaxation replica at time T: CSV lag,C of the velocity correlation");
+  relax_cmd->add_option("trajectory", relax.path, "trajectory file")->required();
+  relax_cmd->add_option("--at", relax.at, "fork time (whole steps)")->required();
+  relax_cmd->add_option("--window", relax.window, "length of the window (default 20)");
+  relax_cmd->add_option("--every", relax.every, "steps between correlation points (default 10)");
+
   ExportOptions exp;
   auto* export_cmd = app.add_subcommand("export", "the state at a snapshot time as another program's input");
   export_cmd->add_option("trajectory", exp.path, "trajectory file")->required();
@@ -49,7 +67,7 @@ int main(int argc, char** argv) {
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
-    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info or export)\n";
+    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork or relax)\n";
     return kExitBadInput;
   }
   try {
@@ -65,6 +83,8 @@ int main(int argc, char** argv) {
     if (*info_cmd) return info_command(info_path, std::cout);
     if (*series_cmd) return series_command(series_path, std::cout);
     if (*export_cmd) return export_command(exp);
+    if (*fork_cmd) return fork_command(fork, std::cout);
+    if (*relax_cmd) return relax_command(relax, std::cout);
   } catch (const InputError& e) {
     std::cerr << "slipfork: " << e.what() << "\n";
     return kExitBadInput;

@@ -168,7 +168,7 @@ TEST_CASE("a flipped byte in a snapshot is detected and resume falls back to the
   INFO(err);
   CHECK(code == 0);
   CHECK(err.find("damaged") != std::string::npos);
-  CHECK(err.find("resuming from the previous intact snapshot") != std::string::npos);
+  CHECK(err.find("using the previous intact snapshot") != std::string::npos);
   const std::string report = divergence(TrajectoryFile(run.out).snapshot(last), TrajectoryFile(reference).snapshot(last));
   INFO(report);
   CHECK(report.empty());

@@ -1,0 +1,47 @@
+#include "replica/fork.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "engine/engine.hpp"
+
+namespace slipfork {
+
+ForkPoint fork_at(const TrajectoryFile& file, double t) {
+  const double dt = file.header().config.run.dt;
+  const double steps = t / dt;
+  const auto step = std::llround(steps);
+  if (!std::isfinite(t) || std::fabs(steps - static_cast<double>(step)) > 1e-6 * std::max(1.0, std::fabs(steps))) {
+    std::ostringstream msg;
+    msg << "--at " << t << " is not a whole number of steps of dt = " << dt;
+    throw InputError(msg.str());
+  }
+  return fork_at_step(file, step);
+}
+
+ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step) {
+  const Config& config = file.header().config;
+  const auto steps = file.snapshot_steps();
+  if (steps.empty() || step < steps.front() || step > steps.back()) {
+    std::ostringstream msg;
+    msg << "--at " << static_cast<double>(step) * config.run.dt << " is outside the trajectory (t = "
+        << (steps.empty() ? 0.0 : static_cast<double>(steps.front()) * config.run.dt) << " .. "
+        << (steps.empty() ? 0.0 : static_cast<double>(steps.back()) * config.run.dt) << ")";
+    throw InputError(msg.str());
+  }
+  ForkPoint fork;
+  fork.config = config;
+  fork.geometry = file.intact_geometry();
+  Engine engine(config, fork.geometry);
+  engine.restore(file.latest_intact_snapshot(step));
+  fork.replayed_steps = step - engine.step_count();
+  engine.run_steps(fork.replayed_steps);  // the driven dynamics, exactly as the master ran them
+  fork.state = engine.capture();
+  fork.step = step;
+  fork.time = engine.time();
+  fork.anchor = engine.anchor();
+  fork.sigma = engine.shear_stress();
+  return fork;
+}
+
+}  // namespace slipfork

@@ -1,0 +1,45 @@
+// The perturbations of a replica (SPEC, "Replicas"): a pressure or shear
+// pulse on the top plate over tau after the fork.
+#pragma once
+#include <cstdint>
+#include <string>
+
+namespace slipfork {
+
+enum class PulseKind { PressurePlus, PressureMinus, ShearPlus, ShearMinus };
+enum class PulseShape { Train, Single, Sine };
+
+PulseKind parse_kind(const std::string& name);    // P+, P-, sigma+, sigma-; throws InputError
+PulseShape parse_shape(const std::string& name);  // train, single, sine; throws InputError
+std::string kind_name(PulseKind kind);
+std::string shape_name(PulseShape shape);
+bool is_pressure(PulseKind kind);
+double kind_sign(PulseKind kind);  // +1 for P+ and sigma+, -1 for the others
+
+struct Perturbation {
+  PulseKind kind = PulseKind::PressurePlus;
+  PulseShape shape = PulseShape::Train;
+  double omega = 0;  // angular frequency
+  double alpha = 0;  // amplitude relative to P0 (P kinds) or sigma(t) (sigma kinds)
+  double tau = 10;   // duration of the replica
+};
+
+// Omega of n pulses over tau: 2 pi n / tau.
+double omega_of_pulses(double pulses, double tau);
+
+// The waveform f(s) at s = t_p - t >= 0, so that the applied load is
+// +-alpha X f(s) (X = P0 or sigma(t)): train (1 - sin(pi/2 + omega s)) / 2;
+// single, the same for one period and 0 after; sine, sin(omega s).
+double waveform(PulseShape shape, double omega, double s);
+
+// The extra force on the top plate at s: (x, z) components, for a scene of
+// area lx ly, normal pressure p0 and fork shear stress sigma_fork. A P+
+// pulse presses harder (more negative z force); sigma+ pulls along +x, the
+// direction the drive spring pulls.
+void pulse_force(const Perturbation& p, double s, double p0, double sigma_fork, double area, double& fx, double& fz);
+
+// The smallest whole k with period 2 pi / omega >= 20 (dt / k): the step
+// divisor that resolves the pulse.
+std::int64_t step_divisor(double omega, double dt);
+
+}  // namespace slipfork

@@ -1,0 +1,59 @@
+// Replicas: copies of the fork state evolved for tau with the drive stopped,
+// perturbed or not, and what is measured on them.
+#pragma once
+#include <cstdint>
+#include <map>
+#include <tuple>
+#include <vector>
+
+#include "analysis/layers.hpp"
+#include "engine/engine.hpp"
+#include "replica/fork.hpp"
+#include "replica/perturbation.hpp"
+
+namespace slipfork {
+
+// The fork state in an engine running at dt / k with the drive stopped at
+// X_a(t). Time stays step x dt: the step count is scaled by k.
+Engine replica_engine(const ForkPoint& fork, std::int64_t k);
+
+// What the response of a perturbed or reference replica needs at t + tau,
+// and nothing more: layer profiles and the top plate.
+struct ReplicaEnd {
+  std::map<int, LayerMean> layers;
+  double plate_X = 0, plate_Z = 0;
+  std::int64_t steps = 0;
+};
+// Perturbed when `perturbation` is given with alpha != 0; otherwise the
+// reference (an alpha = 0 replica evaluates no forcing at all, so it is the
+// reference bit for bit).
+ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const Perturbation* perturbation);
+
+// The reference replica of each (fork step, k, tau), run once and shared by
+// every perturbed replica of that fork.
+class ReferenceCache {
+ public:
+  const ReplicaEnd& get(const ForkPoint& fork, std::int64_t k, double tau);
+  std::size_t runs() const { return runs_; }  // references actually computed
+
+ private:
+  std::map<std::tuple<std::int64_t, std::int64_t, double>, ReplicaEnd> cache_;
+  std::size_t runs_ = 0;
+};
+
+struct Response {
+  std::vector<LayerDifference> layers;  // Delta x per layer z
+  double dX = 0, dZ = 0;                // top plate
+  double normalisation = 0;             // alpha P0 (P kinds) or alpha sigma(t) (sigma kinds)
+  std::int64_t k = 1;                   // step divisor used
+};
+Response respond(const ForkPoint& fork, const Perturbation& perturbation, ReferenceCache& cache);
+
+// A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
+// steps over `window`. No layer profiles.
+struct Relaxation {
+  std::vector<double> lag, C;
+};
+Relaxation relax(const ForkPoint& fork, double window, std::int64_t every);
+
+}  // namespace slipfork
