@@ -41,6 +41,7 @@ add_library(slipfork_core STATIC
   replica/fork.cpp
   replica/replica.cpp
   jobs/commands.cpp
+  jobs/driver.cpp
   jobs/progress.cpp
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})

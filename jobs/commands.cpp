@@ -15,6 +15,7 @@
 #include "engine/prepare.hpp"
 #include "engine/snapshot.hpp"
 #include "engine/trajectory_file.hpp"
+#include "jobs/driver.hpp"
 #include "jobs/progress.hpp"
 #include "replica/fork.hpp"
 #include "replica/replica.hpp"
@@ -27,123 +28,36 @@ bool file_exists(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0;
 }
 
-std::string join(const std::vector<std::string>& items) {
-  std::string out;
-  for (const auto& s : items) out += (out.empty() ? "" : ", ") + s;
-  return out;
-}
-
-// Whole steps from a time; refuses a time that is not a multiple of dt.
-std::int64_t steps_of(double time, double dt, const std::string& what) {
-  const double steps = time / dt;
-  const auto rounded = std::llround(steps);
-  if (std::fabs(steps - static_cast<double>(rounded)) > 1e-6 * std::max(1.0, std::fabs(steps)))
-    throw InputError(what + " = " + std::to_string(time) + " is not a whole number of steps of dt = " +
-                     std::to_string(dt));
-  return rounded;
-}
-
-void print_stability(const Config& config) {
-  const auto s = stability(config);
-  std::fprintf(stderr, "dt = %g: contact time t_c = %.4g = %.1f dt; explicit stability limit dt < %.4g\n",
-               config.run.dt, s.contact_time, s.contact_time / config.run.dt, s.dt_limit);
-  if (config.run.dt >= s.dt_limit) {
-    std::ostringstream msg;
-    msg << "key 'run.dt' = " << config.run.dt << " is above the explicit stability limit " << s.dt_limit
-        << " (2 / omega_max for contact.kn = " << config.contact.kn << "): expected a smaller dt";
-    throw InputError(msg.str());
-  }
-}
-
-// The engine at the newest intact snapshot of an existing trajectory.
-struct Resumed {
-  Config config;
-  Engine engine;
-  TrajectoryHeader header;
-};
-
-Resumed resume(const RunOptions& options) {
-  TrajectoryFile file(options.out);
-  const TrajectoryHeader& header = file.header();
-  if (!options.config_path.empty() || !options.overrides.empty()) {
-    const Config given = load_config(options.config_path, options.overrides);
-    const auto differ = differing_keys(given, header.config);
-    if (!differ.empty())
-      throw InputError(options.out + " exists and was made with another configuration (keys " + join(differ) +
-                       "); resume it without --config/--set, or write to a new --out");
-  }
-  Engine engine(header.config, file.intact_geometry());
-  engine.restore(file.latest_intact_snapshot(std::numeric_limits<std::int64_t>::max()));
-  return {header.config, std::move(engine), header};
-}
-
 }  // namespace
 
 int run_command(const RunOptions& options) {
   if (!(options.until > 0)) throw InputError("--until must be > 0");
-  if (options.snapshot_every && !(*options.snapshot_every > 0)) throw InputError("--snapshot-every must be > 0");
-  if (options.series_every && *options.series_every < 1) throw InputError("--series-every must be >= 1 step");
-
-  const bool resuming = file_exists(options.out);
-  std::optional<Resumed> resumed;
-  Config config;
-  if (resuming) {
-    resumed.emplace(resume(options));
-    config = resumed->config;
-  } else {
-    config = load_config(options.config_path, options.overrides);
-  }
-  print_stability(config);
-  const std::int64_t series_every = options.series_every.value_or(resuming ? resumed->header.series_every : 20);
-  const std::int64_t snapshot_every =
-      options.snapshot_every ? std::max<std::int64_t>(1, std::llround(*options.snapshot_every / config.run.dt))
-                             : (resuming ? resumed->header.snapshot_every : std::llround(50.0 / config.run.dt));
-  const std::int64_t target = steps_of(options.until, config.run.dt, "--until");
-
-  if (!resuming) {
-    // Preparation comes first: a failure there leaves no file behind.
-    std::fprintf(stderr, "preparing %lld grains (seed %lld)...\n", static_cast<long long>(config.grains.n),
-                 static_cast<long long>(config.seed));
-    Engine prepared = prepare(config, [](double t, double ke) {
-      static auto last = std::chrono::steady_clock::now();
-      const auto now = std::chrono::steady_clock::now();
-      if (now - last < std::chrono::seconds(5)) return;
-      last = now;
-      std::fprintf(stderr, "  compression t = %.0f, kinetic energy per grain %.3g\n", t, ke);
-    });
-    std::fprintf(stderr, "prepared: W = %.4f\n", prepared.width());
-    TrajectoryHeader header{config, to_toml(config), kTrajectoryFormatVersion, code_version(), snapshot_every, series_every};
-    Series first;
-    first.record(prepared);
-    TrajectoryFile::create(options.out, header, prepared.geometry(), first, prepared.capture());
-    resumed.emplace(Resumed{config, std::move(prepared), header});
-  }
-  Engine& engine = resumed->engine;
-  std::int64_t last_snapshot = engine.step_count();
+  std::optional<Config> asked;
+  if (!options.config_path.empty() || !options.overrides.empty())
+    asked = load_config(options.config_path, options.overrides);
+  else if (!file_exists(options.out))
+    asked = load_config("", {});
+  // the step grid is the configuration's: check --until before any file is made
+  if (asked) whole_steps_of(options.until, asked->run.dt, "--until");
+  TrajectoryDriver driver({options.out, asked, options.snapshot_every, options.series_every});
+  Engine& engine = driver.engine();
+  const Config& config = driver.config();
+  const std::int64_t target = whole_steps_of(options.until, config.run.dt, "--until");
   if (engine.step_count() >= target) {
     std::fprintf(stderr, "%s already reaches t = %g (asked for %g): nothing to do\n", options.out.c_str(),
                  engine.time(), options.until);
     return 0;
   }
-
   Progress progress("run", engine.time(), static_cast<double>(target) * config.run.dt, engine.step_count());
-  Series rows;
   try {
     while (engine.step_count() < target) {
-      engine.step();
-      const std::int64_t step = engine.step_count();
-      if (step % series_every == 0) rows.record(engine);
-      if (step % snapshot_every == 0 || step == target) {
-        TrajectoryFile::append(options.out, last_snapshot, rows, engine.capture());
-        rows.clear();
-        last_snapshot = step;
-      }
-      progress.update(engine.time(), step);
+      driver.advance(target);
+      progress.update(engine.time(), engine.step_count());
     }
   } catch (const SimulationError& e) {
     std::fprintf(stderr, "\nslipfork run: stopped: %s\n%s keeps its last good snapshot, step %lld (t = %g)\n",
-                 e.what(), options.out.c_str(), static_cast<long long>(last_snapshot),
-                 static_cast<double>(last_snapshot) * config.run.dt);
+                 e.what(), options.out.c_str(), static_cast<long long>(driver.last_snapshot_step()),
+                 static_cast<double>(driver.last_snapshot_step()) * config.run.dt);
     return kExitUnphysical;
   }
   progress.finish(engine.time(), engine.step_count());
@@ -258,7 +172,7 @@ int export_command(const ExportOptions& options) {
     throw InputError("--format '" + options.format + "': expected lammps-data");
   TrajectoryFile file(options.path);
   const Config& config = file.header().config;
-  const std::int64_t step = steps_of(options.at, config.run.dt, "--at");
+  const std::int64_t step = whole_steps_of(options.at, config.run.dt, "--at");
   const auto steps = file.snapshot_steps();
   if (!std::binary_search(steps.begin(), steps.end(), step)) {
     std::ostringstream msg;

@@ -1,0 +1,109 @@
+#include "jobs/driver.hpp"
+
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+
+#include "engine/prepare.hpp"
+
+namespace slipfork {
+namespace {
+
+void print_stability(const Config& config) {
+  const auto s = stability(config);
+  std::fprintf(stderr, "dt = %g: contact time t_c = %.4g = %.1f dt; explicit stability limit dt < %.4g\n",
+               config.run.dt, s.contact_time, s.contact_time / config.run.dt, s.dt_limit);
+  if (config.run.dt >= s.dt_limit) {
+    std::ostringstream msg;
+    msg << "key 'run.dt' = " << config.run.dt << " is above the explicit stability limit " << s.dt_limit
+        << " (2 / omega_max for contact.kn = " << config.contact.kn << "): expected a smaller dt";
+    throw InputError(msg.str());
+  }
+}
+
+std::string join(const std::vector<std::string>& items) {
+  std::string out;
+  for (const auto& s : items) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+}  // namespace
+
+std::int64_t whole_steps_of(double time, double dt, const std::string& what) {
+  const double steps = time / dt;
+  const auto rounded = std::llround(steps);
+  if (!std::isfinite(time) || std::fabs(steps - static_cast<double>(rounded)) > 1e-6 * std::max(1.0, std::fabs(steps)))
+    throw InputError(what + " = " + std::to_string(time) + " is not a whole number of steps of dt = " +
+                     std::to_string(dt));
+  return rounded;
+}
+
+TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options.path) {
+  if (options.snapshot_every && !(*options.snapshot_every > 0)) throw InputError("--snapshot-every must be > 0");
+  if (options.series_every && *options.series_every < 1) throw InputError("--series-every must be >= 1 step");
+  struct stat st {};
+  resumed_ = ::stat(path_.c_str(), &st) == 0;
+  if (resumed_) {
+    TrajectoryFile file(path_);
+    const TrajectoryHeader& header = file.header();
+    if (options.config) {
+      const auto differ = differing_keys(*options.config, header.config);
+      if (!differ.empty())
+        throw InputError(path_ + " exists and was made with another configuration (keys " + join(differ) +
+                         "); resume it with the same configuration, or write to a new file");
+    }
+    config_ = header.config;
+    print_stability(config_);
+    engine_.emplace(config_, file.intact_geometry());
+    engine_->restore(file.latest_intact_snapshot(std::numeric_limits<std::int64_t>::max()));
+    history_ = file.series();
+    history_.keep_until(engine_->step_count());
+    series_every_ = options.series_every.value_or(header.series_every);
+    snapshot_every_ = options.snapshot_every ? std::max<std::int64_t>(1, std::llround(*options.snapshot_every / config_.run.dt))
+                                             : header.snapshot_every;
+  } else {
+    config_ = options.config.value_or(load_config("", {}));
+    print_stability(config_);
+    series_every_ = options.series_every.value_or(20);
+    snapshot_every_ = std::max<std::int64_t>(1, std::llround(options.snapshot_every.value_or(50.0) / config_.run.dt));
+    // Preparation comes first: a failure there leaves no file behind.
+    std::fprintf(stderr, "preparing %lld grains (seed %lld)...\n", static_cast<long long>(config_.grains.n),
+                 static_cast<long long>(config_.seed));
+    auto last = std::chrono::steady_clock::now();
+    engine_.emplace(prepare(config_, [&last](double t, double ke) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last < std::chrono::seconds(5)) return;
+      last = now;
+      std::fprintf(stderr, "  compression t = %.0f, kinetic energy per grain %.3g\n", t, ke);
+    }));
+    std::fprintf(stderr, "prepared: W = %.4f\n", engine_->width());
+    const TrajectoryHeader header{config_, to_toml(config_), kTrajectoryFormatVersion, code_version(), snapshot_every_,
+                                  series_every_};
+    history_.record(*engine_);
+    TrajectoryFile::create(path_, header, engine_->geometry(), history_, engine_->capture());
+  }
+  last_snapshot_ = engine_->step_count();
+}
+
+std::optional<SeriesSample> TrajectoryDriver::advance(std::int64_t target) {
+  Engine& e = *engine_;
+  e.step();
+  const std::int64_t step = e.step_count();
+  std::optional<SeriesSample> sample;
+  if (step % series_every_ == 0) {
+    rows_.record(e);
+    sample = SeriesSample{e.time(), e.plate().VX, e.plate().X};
+  }
+  if (step % snapshot_every_ == 0 || step == target) {
+    TrajectoryFile::append(path_, last_snapshot_, rows_, e.capture());
+    rows_.clear();
+    last_snapshot_ = step;
+  }
+  return sample;
+}
+
+}  // namespace slipfork

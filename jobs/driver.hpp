@@ -1,0 +1,56 @@
+// The master's driven trajectory: prepares traj.h5 or resumes it from its
+// newest intact snapshot, steps it, records the series and writes snapshots.
+// `slipfork run` and `slipfork sweep` both drive through it.
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "engine/engine.hpp"
+#include "engine/trajectory_file.hpp"
+
+namespace slipfork {
+
+struct DriverOptions {
+  std::string path;
+  // The configuration asked for; a resumed file must have been made with it
+  // (InputError naming the differing keys). None: the file's own, or the
+  // defaults for a new file.
+  std::optional<Config> config;
+  std::optional<double> snapshot_every;      // time units (default 50)
+  std::optional<std::int64_t> series_every;  // steps (default 20)
+};
+
+struct SeriesSample {
+  double t, V_x, X;
+};
+
+class TrajectoryDriver {
+ public:
+  explicit TrajectoryDriver(const DriverOptions& options);
+
+  Engine& engine() { return *engine_; }
+  const Config& config() const { return config_; }
+  bool resumed() const { return resumed_; }
+  // The series stored in the file up to the step driving starts from.
+  const Series& history() const { return history_; }
+  std::int64_t last_snapshot_step() const { return last_snapshot_; }
+  std::int64_t series_every() const { return series_every_; }
+
+  // One step towards `target` (a snapshot is written on the snapshot grid
+  // and at the target); returns the series row recorded at this step, if any.
+  std::optional<SeriesSample> advance(std::int64_t target);
+
+ private:
+  std::string path_;
+  Config config_;
+  std::optional<Engine> engine_;
+  Series history_, rows_;
+  std::int64_t snapshot_every_ = 0, series_every_ = 0, last_snapshot_ = 0;
+  bool resumed_ = false;
+};
+
+// Whole steps from a time; refuses a time that is not a multiple of dt.
+std::int64_t whole_steps_of(double time, double dt, const std::string& what);
+
+}  // namespace slipfork
