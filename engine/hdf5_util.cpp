@@ -1,6 +1,79 @@
 #include "engine/hdf5_util.hpp"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+
 namespace slipfork::h5 {
+namespace {
+
+std::string system_error(const std::string& what, const std::string& path) {
+  return path + ": cannot " + what + ": " + std::strerror(errno);
+}
+
+void fsync_path(const std::string& path, int flags) {
+  const int fd = ::open(path.c_str(), flags);
+  if (fd < 0) throw std::runtime_error(system_error("open for sync", path));
+  ::fsync(fd);
+  ::close(fd);
+}
+
+void copy_file(const std::string& from, const std::string& to) {
+  const int in = ::open(from.c_str(), O_RDONLY);
+  if (in < 0) throw std::runtime_error(system_error("read", from));
+  const int out = ::open(to.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (out < 0) {
+    ::close(in);
+    throw std::runtime_error(system_error("create", to));
+  }
+  struct stat st {};
+  ::fstat(in, &st);
+  off_t left = st.st_size;
+  // copy_file_range keeps the copy in the kernel (and shares extents where
+  // the file system can); fall back to read/write elsewhere.
+  while (left > 0) {
+    const ssize_t n = ::copy_file_range(in, nullptr, out, nullptr, static_cast<std::size_t>(left), 0);
+    if (n <= 0) break;
+    left -= n;
+  }
+  if (left > 0) {
+    ::lseek(in, st.st_size - left, SEEK_SET);
+    ::lseek(out, st.st_size - left, SEEK_SET);
+    std::vector<char> buf(1 << 20);
+    ssize_t n;
+    while ((n = ::read(in, buf.data(), buf.size())) > 0)
+      if (::write(out, buf.data(), static_cast<std::size_t>(n)) != n) break;
+  }
+  ::close(in);
+  ::close(out);
+}
+
+}  // namespace
+
+void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify) {
+  const std::string tmp = path + ".tmp";
+  {
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "create file access list");
+    // the 1.8 format and later: object headers carry checksums
+    H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST);
+    Handle file;
+    if (from_existing) {
+      copy_file(path, tmp);
+      file = Handle(H5Fopen(tmp.c_str(), H5F_ACC_RDWR, fapl), H5Fclose, "open " + tmp);
+    } else {
+      file = Handle(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose, "create " + tmp);
+    }
+    modify(file);
+  }
+  fsync_path(tmp, O_RDONLY);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(system_error("rename onto", path));
+  const auto slash = path.rfind('/');
+  fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+}
 
 Handle open_group(hid_t parent, const std::string& name) {
   return Handle(H5Gopen2(parent, name.c_str(), H5P_DEFAULT), H5Gclose, "open group " + name);

@@ -3,6 +3,7 @@
 #include <hdf5.h>
 
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -63,6 +64,12 @@ hid_t native_type() {
   else if constexpr (std::is_same_v<T, std::uint64_t>) return H5T_NATIVE_UINT64;
   else static_assert(sizeof(T) == 0, "unsupported type");
 }
+
+// Applies `modify` to a copy of the file (or to a new file when
+// from_existing is false) and renames the copy over it, after an fsync:
+// readers, and a kill at any moment, see either the old or the new
+// complete version.
+void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify);
 
 Handle open_group(hid_t parent, const std::string& name);
 Handle create_group(hid_t parent, const std::string& name);

@@ -1,0 +1,458 @@
+// Replica benchmark: prepares a scene (default: the SPEC scene), drives it to
+// t0, takes a ForkPoint straight from the driven engine (no trajectory file),
+// then, on one core:
+//  1. side by side, steps/s of a driven step, a reference replica, a perturbed
+//     replica (P+ train) and a relaxation replica over tau, each as a ratio to
+//     the driven step (replicas timed whole: engine set-up, steps, outputs);
+//  2. what each kind of replica saves by computing only what its outputs need:
+//     (a) a master Series row every --series-every steps in a reference
+//     replica, (b) layer profiles at the end of a relaxation replica, (c) a
+//     VelocityCorrelation point every --corr-every steps in a perturbed
+//     replica; each timed directly (the skipped calls alone, inside a variant
+//     loop that does them) and as the difference of the whole variant minus the
+//     library's replica, in % of the library's replica time;
+//  3. the reference cache over one fork: --frequencies values of n pulses
+//     log-spaced in [--n-min, --n-max], P+ train, alpha --alpha, all through
+//     respond() with one ReferenceCache, against a fresh cache per frequency
+//     (measured) and against the cached run plus the reference run time of
+//     every cache hit (estimated).
+// Timings are the fastest of --repeat runs, interleaved so that noise from
+// other work on the machine falls on every kind alike. Bitwise checks make
+// sure the variants run the library's dynamics.
+//
+// Usage: bench_replicas [--t0 T] [--tau TAU] [--pulses N] [--alpha A] [--every S]
+//                       [--series-every S] [--corr-every S] [--repeat R]
+//                       [--frequencies F] [--n-min N] [--n-max N] [--no-uncached]
+//                       [--set KEY=VALUE]...
+// Output: one `name value...` line per figure; the last line reproduces them.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <map>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "analysis/correlation.hpp"
+#include "analysis/layers.hpp"
+#include "engine/config.hpp"
+#include "engine/engine.hpp"
+#include "engine/prepare.hpp"
+#include "engine/trajectory_file.hpp"
+#include "replica/fork.hpp"
+#include "replica/perturbation.hpp"
+#include "replica/replica.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+[[noreturn]] void usage(const char* why) {
+  std::fprintf(stderr,
+               "bench_replicas: %s\n"
+               "usage: bench_replicas [--t0 T] [--tau TAU] [--pulses N] [--alpha A] [--every S]\n"
+               "                      [--series-every S] [--corr-every S] [--repeat R]\n"
+               "                      [--frequencies F] [--n-min N] [--n-max N] [--no-uncached]\n"
+               "                      [--set KEY=VALUE]...\n",
+               why);
+  std::exit(2);
+}
+
+// The layer profiles of run_replica (replica/replica.cpp), on the engine's state.
+std::map<int, slipfork::LayerMean> layer_profiles(const slipfork::Engine& engine) {
+  const slipfork::Particles& g = engine.particles();
+  const double lx = engine.config().box.lx;
+  std::vector<double> heights(g.n_grains), x_unwrapped(g.n_grains);
+  for (int i = 0; i < g.n_grains; ++i) {
+    heights[i] = g.z[i] - engine.bottom_height();
+    x_unwrapped[i] = g.x[i] + lx * g.image_x[i];
+  }
+  return slipfork::layer_means(heights, x_unwrapped);
+}
+
+// A perturbation's forcing as run_replica installs it.
+void install_forcing(slipfork::Engine& engine, const slipfork::ForkPoint& fork, const slipfork::Perturbation& p) {
+  const std::int64_t first = engine.step_count();
+  const double dt = engine.dt();
+  const double p0 = fork.config.load.p0, sigma = fork.sigma, area = fork.config.box.lx * fork.config.box.ly;
+  engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
+    slipfork::pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
+  });
+}
+
+bool same_end(const slipfork::ReplicaEnd& a, double X, double Z) { return a.plate_X == X && a.plate_Z == Z; }
+
+bool same_response(const slipfork::Response& a, const slipfork::Response& b) {
+  if (a.dX != b.dX || a.dZ != b.dZ || a.k != b.k || a.layers.size() != b.layers.size()) return false;
+  for (std::size_t i = 0; i < a.layers.size(); ++i)
+    if (a.layers[i].layer != b.layers[i].layer || a.layers[i].dx != b.layers[i].dx) return false;
+  return true;
+}
+
+std::string fmt(double v) {
+  char s[64];
+  std::snprintf(s, sizeof s, "%.10g", v);
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double t0 = 140.0, tau = 10.0, pulses = 10.0, alpha = 0.02;
+  long long every = 10, series_every = 20, corr_every = 10;
+  int repeat = 5, frequencies = 16;
+  double n_min = 1.0, n_max = 1000.0;
+  bool uncached = true;
+  std::vector<std::string> overrides;
+  for (int a = 1; a < argc; ++a) {
+    const std::string arg = argv[a];
+    auto value = [&]() -> std::string {
+      if (a + 1 >= argc) usage(("missing value after " + arg).c_str());
+      return argv[++a];
+    };
+    try {
+      if (arg == "--t0") t0 = std::stod(value());
+      else if (arg == "--tau") tau = std::stod(value());
+      else if (arg == "--pulses") pulses = std::stod(value());
+      else if (arg == "--alpha") alpha = std::stod(value());
+      else if (arg == "--every") every = std::stoll(value());
+      else if (arg == "--series-every") series_every = std::stoll(value());
+      else if (arg == "--corr-every") corr_every = std::stoll(value());
+      else if (arg == "--repeat") repeat = std::stoi(value());
+      else if (arg == "--frequencies") frequencies = std::stoi(value());
+      else if (arg == "--n-min") n_min = std::stod(value());
+      else if (arg == "--n-max") n_max = std::stod(value());
+      else if (arg == "--no-uncached") uncached = false;
+      else if (arg == "--set") overrides.push_back(value());
+      else if (arg.rfind("--set=", 0) == 0) overrides.push_back(arg.substr(6));
+      else usage(("unknown argument " + arg).c_str());
+    } catch (const std::logic_error&) {
+      usage(("bad number for " + arg).c_str());
+    }
+  }
+  if (!(t0 >= 0) || !(tau > 0) || !(pulses > 0) || !(alpha > 0) || every < 1 || series_every < 1 || corr_every < 1 ||
+      repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min))
+    usage("need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, --repeat, "
+          "--frequencies, --n-min > 0; --n-max >= --n-min");
+
+  try {
+    const auto run_clock = Clock::now();
+    const std::clock_t run_cpu = std::clock();
+    const slipfork::Config config = slipfork::load_config("", overrides);
+    const double dt = config.run.dt;
+
+    auto clock = Clock::now();
+    slipfork::Engine driven = slipfork::prepare(config);
+    std::printf("prep_seconds %.3f\n", since(clock));
+    clock = Clock::now();
+    driven.run_steps(static_cast<std::int64_t>(std::llround(t0 / dt)));
+    std::printf("drive_to_t0_seconds %.3f\n", since(clock));
+
+    clock = Clock::now();
+    const slipfork::ForkPoint fork{config,         driven.geometry(), driven.capture(), driven.step_count(),
+                                   driven.time(),  driven.anchor(),   driven.shear_stress(), 0};
+    std::printf("fork_capture_seconds %.6f\n", since(clock));
+    std::printf("grains %d\n", driven.particles().n_grains);
+    std::printf("atoms %d\n", driven.particles().total());
+    std::printf("dt %.6g\n", dt);
+    std::printf("fork_t %.17g\n", fork.time);
+    std::printf("fork_step %lld\n", static_cast<long long>(fork.step));
+    std::printf("fork_sigma_over_p0 %.6g\n", fork.sigma / config.load.p0);
+    std::printf("fork_plate_VX %.6g\n", driven.plate().VX);
+    std::printf("tau %.6g\n", tau);
+    const std::int64_t steps = static_cast<std::int64_t>(std::llround(tau / dt));
+    std::printf("replica_steps %lld\n", static_cast<long long>(steps));
+    std::printf("repeat %d\n", repeat);
+    std::fflush(stdout);
+
+    slipfork::Perturbation pert;
+    pert.kind = slipfork::PulseKind::PressurePlus;
+    pert.shape = slipfork::PulseShape::Train;
+    pert.tau = tau;
+    pert.alpha = alpha;
+    pert.omega = slipfork::omega_of_pulses(pulses, tau);
+    const std::int64_t pert_k = slipfork::step_divisor(pert.omega, dt);
+    std::printf("perturbed P+ train pulses %.6g omega %.6g alpha %.6g k %lld\n", pulses, pert.omega, alpha,
+                static_cast<long long>(pert_k));
+    std::printf("relaxation window %.6g every %lld\n", tau, every);
+
+    // ---- 1. side by side -------------------------------------------------
+    // Bitwise checks first (untimed): a reference replica continues the driven
+    // engine with the drive stopped; an alpha = 0 perturbation is the reference.
+    const slipfork::ReplicaEnd reference_end = slipfork::run_replica(fork, 1, tau, nullptr);
+    {
+      slipfork::Engine stopped = driven;
+      stopped.stop_drive(fork.anchor);
+      stopped.run_steps(steps);
+      std::printf("check_reference_equals_stopped_driven_copy %d\n",
+                  same_end(reference_end, stopped.plate().X, stopped.plate().Z) ? 1 : 0);
+      slipfork::Perturbation zero = pert;
+      zero.alpha = 0;
+      const slipfork::ReplicaEnd z = slipfork::run_replica(fork, 1, tau, &zero);
+      std::printf("check_alpha0_equals_reference %d\n", same_end(reference_end, z.plate_X, z.plate_Z) ? 1 : 0);
+    }
+
+    const double inf = 1e300;
+    double t_driven = inf, t_setup = inf, t_ref = inf, t_pert = inf, t_relax = inf;
+    double t_series_variant = inf, t_series_extra = inf, t_corr_variant = inf, t_corr_extra = inf;
+    std::vector<double> r_driven, r_ref, r_pert, r_relax;
+    std::size_t series_rows = 0, corr_points = 0;
+    bool series_same = true, corr_same = true;
+    slipfork::ReplicaEnd pert_end;
+    const double replica_window = tau;
+    for (int r = 0; r < repeat; ++r) {
+      {
+        slipfork::Engine copy = driven;  // the copy is not timed: a driven run has its engine already
+        clock = Clock::now();
+        copy.run_steps(steps);
+        const double s = since(clock);
+        t_driven = std::min(t_driven, s);
+        r_driven.push_back(s);
+      }
+      {
+        clock = Clock::now();
+        slipfork::Engine e = slipfork::replica_engine(fork, 1);
+        t_setup = std::min(t_setup, since(clock));
+      }
+      {
+        clock = Clock::now();
+        const slipfork::ReplicaEnd end = slipfork::run_replica(fork, 1, tau, nullptr);
+        const double s = since(clock);
+        t_ref = std::min(t_ref, s);
+        r_ref.push_back(s);
+      }
+      {
+        clock = Clock::now();
+        pert_end = slipfork::run_replica(fork, pert_k, tau, &pert);
+        const double s = since(clock);
+        t_pert = std::min(t_pert, s);
+        r_pert.push_back(s);
+      }
+      {
+        clock = Clock::now();
+        const slipfork::Relaxation rel = slipfork::relax(fork, replica_window, every);
+        const double s = since(clock);
+        t_relax = std::min(t_relax, s);
+        r_relax.push_back(s);
+      }
+      // (a) a reference replica that also records a master Series row every series_every steps
+      {
+        double extra = 0;
+        clock = Clock::now();
+        slipfork::Engine e = slipfork::replica_engine(fork, 1);
+        slipfork::Series series;
+        for (std::int64_t m = 0; m < steps;) {
+          const std::int64_t n = std::min<std::int64_t>(series_every, steps - m);
+          e.run_steps(n);
+          m += n;
+          if (n == series_every) {
+            const auto c = Clock::now();
+            series.record(e);
+            extra += since(c);
+          }
+        }
+        const auto layers = layer_profiles(e);
+        const double s = since(clock);
+        t_series_variant = std::min(t_series_variant, s);
+        t_series_extra = std::min(t_series_extra, extra);
+        series_rows = series.size();
+        series_same = series_same && same_end(reference_end, e.plate().X, e.plate().Z) && layers.size() == reference_end.layers.size();
+      }
+      // (c) a perturbed replica that also accumulates a VelocityCorrelation every corr_every steps
+      {
+        double extra = 0;
+        clock = Clock::now();
+        slipfork::Engine e = slipfork::replica_engine(fork, pert_k);
+        install_forcing(e, fork, pert);
+        const std::int64_t psteps = steps * pert_k;
+        const slipfork::Particles& g = e.particles();
+        slipfork::VelocityCorrelation corr;
+        auto c = Clock::now();
+        corr.set_origin(g.vx.data(), g.vy.data(), g.vz.data(), g.n_grains);
+        corr.add(0.0, g.vx.data(), g.vy.data(), g.vz.data());
+        extra += since(c);
+        for (std::int64_t m = 0; m < psteps;) {
+          const std::int64_t n = std::min<std::int64_t>(corr_every, psteps - m);
+          e.run_steps(n);
+          m += n;
+          if (n == corr_every) {
+            c = Clock::now();
+            corr.add(static_cast<double>(m) * e.dt(), g.vx.data(), g.vy.data(), g.vz.data());
+            extra += since(c);
+          }
+        }
+        const auto layers = layer_profiles(e);
+        const double s = since(clock);
+        t_corr_variant = std::min(t_corr_variant, s);
+        t_corr_extra = std::min(t_corr_extra, extra);
+        corr_points = corr.values().size();
+        corr_same = corr_same && same_end(pert_end, e.plate().X, e.plate().Z) && layers.size() == pert_end.layers.size();
+      }
+    }
+    std::printf("check_series_variant_same_dynamics %d\n", series_same ? 1 : 0);
+    std::printf("check_correlation_variant_same_dynamics %d\n", corr_same ? 1 : 0);
+
+    auto rate = [&](double seconds, std::int64_t n) { return static_cast<double>(n) / seconds; };
+    auto repeats = [&](const char* name, const std::vector<double>& v, std::int64_t n) {
+      std::printf("%s_repeats_steps_per_s", name);
+      for (double s : v) std::printf(" %.1f", rate(s, n));
+      std::printf("\n");
+    };
+    const double driven_rate = rate(t_driven, steps);
+    repeats("driven", r_driven, steps);
+    repeats("reference", r_ref, steps);
+    repeats("perturbed", r_pert, steps * pert_k);
+    repeats("relaxation", r_relax, steps);
+    std::printf("driven_seconds %.5f\n", t_driven);
+    std::printf("driven_steps_per_s %.1f\n", driven_rate);
+    std::printf("replica_setup_seconds %.6f\n", t_setup);
+    std::printf("replica_setup_in_driven_steps %.1f\n", t_setup / t_driven * static_cast<double>(steps));
+    auto side = [&](const char* name, double seconds, std::int64_t n) {
+      std::printf("%s_seconds %.5f\n", name, seconds);
+      std::printf("%s_steps_per_s %.1f\n", name, rate(seconds, n));
+      std::printf("%s_ratio_to_driven %.4f\n", name, rate(seconds, n) / driven_rate);
+    };
+    side("reference", t_ref, steps);
+    side("perturbed", t_pert, steps * pert_k);
+    side("relaxation", t_relax, steps);
+    std::fflush(stdout);
+
+    // ---- 2. what skipping saves -------------------------------------------
+    // (a) master series in a reference replica
+    std::printf("skip_series_every_steps %lld\n", series_every);
+    std::printf("skip_series_rows_per_replica %zu\n", series_rows);
+    std::printf("skip_series_us_per_row %.4f\n", series_rows ? 1e6 * t_series_extra / static_cast<double>(series_rows) : 0.0);
+    std::printf("skip_series_direct_seconds_per_replica %.6f\n", t_series_extra);
+    std::printf("skip_series_direct_saving_percent %.4f\n", 100 * t_series_extra / t_ref);
+    std::printf("skip_series_variant_seconds %.5f\n", t_series_variant);
+    std::printf("skip_series_difference_saving_percent %.4f\n", 100 * (t_series_variant - t_ref) / t_ref);
+
+    // (b) layer profiles at the end of a relaxation replica
+    {
+      slipfork::Engine e = slipfork::replica_engine(fork, 1);
+      e.run_steps(steps);
+      const int calls = 2000;
+      double best = inf, total = 0;
+      std::size_t layers = 0;
+      for (int c = 0; c < calls; ++c) {
+        clock = Clock::now();
+        const auto profile = layer_profiles(e);
+        const double s = since(clock);
+        layers = profile.size();
+        best = std::min(best, s);
+        total += s;
+      }
+      std::printf("skip_layers_count %zu\n", layers);
+      std::printf("skip_layers_seconds_per_replica_best_mean %.8f %.8f\n", best, total / calls);
+      std::printf("skip_layers_saving_percent %.4f\n", 100 * (total / calls) / t_relax);
+      std::printf("skip_layers_in_driven_steps %.3f\n", (total / calls) / t_driven * static_cast<double>(steps));
+    }
+
+    // (c) correlations in a perturbed replica
+    std::printf("skip_correlation_every_steps %lld\n", corr_every);
+    std::printf("skip_correlation_points_per_replica %zu\n", corr_points);
+    std::printf("skip_correlation_us_per_point %.4f\n",
+                corr_points ? 1e6 * t_corr_extra / static_cast<double>(corr_points) : 0.0);
+    std::printf("skip_correlation_direct_seconds_per_replica %.6f\n", t_corr_extra);
+    std::printf("skip_correlation_direct_saving_percent %.4f\n", 100 * t_corr_extra / t_pert);
+    std::printf("skip_correlation_variant_seconds %.5f\n", t_corr_variant);
+    std::printf("skip_correlation_difference_saving_percent %.4f\n", 100 * (t_corr_variant - t_pert) / t_pert);
+    std::fflush(stdout);
+
+    // ---- 3. reference cache over 16 frequencies of one fork ---------------
+    std::vector<slipfork::Perturbation> ps;
+    for (int i = 0; i < frequencies; ++i) {
+      const double n = frequencies == 1 ? n_min : n_min * std::pow(n_max / n_min, static_cast<double>(i) / (frequencies - 1));
+      slipfork::Perturbation p = pert;
+      p.omega = slipfork::omega_of_pulses(n, tau);
+      ps.push_back(p);
+    }
+    std::printf("cache_frequencies %d\n", frequencies);
+    std::printf("cache_pulses_range %.6g %.6g\n", n_min, n_max);
+    slipfork::ReferenceCache cache;
+    std::vector<slipfork::Response> cached(ps.size()), fresh(ps.size());
+    std::vector<double> t_cached(ps.size()), t_fresh(ps.size(), 0.0);
+    std::vector<bool> hit(ps.size());
+    std::int64_t steps_cached = 0, steps_fresh = 0;
+    clock = Clock::now();
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      const std::size_t runs_before = cache.runs();
+      const auto c = Clock::now();
+      cached[i] = slipfork::respond(fork, ps[i], cache);
+      t_cached[i] = since(c);
+      hit[i] = cache.runs() == runs_before;
+      steps_cached += steps * cached[i].k * (hit[i] ? 1 : 2);
+      steps_fresh += 2 * steps * cached[i].k;
+    }
+    const double cache_wall = since(clock);
+    // the reference alone, once per distinct k
+    std::map<std::int64_t, double> t_reference;
+    for (const auto& r : cached)
+      if (!t_reference.count(r.k)) {
+        const auto c = Clock::now();
+        slipfork::run_replica(fork, r.k, tau, nullptr);
+        t_reference[r.k] = since(c);
+      }
+    double estimate = cache_wall;
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      if (hit[i]) estimate += t_reference[cached[i].k];
+    double fresh_wall = 0;
+    bool identical = true;
+    if (uncached) {
+      clock = Clock::now();
+      for (std::size_t i = 0; i < ps.size(); ++i) {
+        slipfork::ReferenceCache own;
+        const auto c = Clock::now();
+        fresh[i] = slipfork::respond(fork, ps[i], own);
+        t_fresh[i] = since(c);
+        identical = identical && same_response(fresh[i], cached[i]);
+      }
+      fresh_wall = since(clock);
+    }
+    std::printf("# frequency i n omega k cache_hit seconds_cached seconds_fresh_cache dX_over_alphaP0\n");
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      std::printf("frequency %zu %.6g %.6g %lld %d %.4f %.4f %.6g\n", i, ps[i].omega * tau / (2 * std::numbers::pi), ps[i].omega,
+                  static_cast<long long>(cached[i].k), hit[i] ? 1 : 0, t_cached[i], t_fresh[i],
+                  cached[i].dX / cached[i].normalisation);
+    std::printf("# reference_seconds k seconds steps_per_s\n");
+    for (const auto& [k, s] : t_reference)
+      std::printf("reference_seconds %lld %.4f %.1f\n", static_cast<long long>(k), s,
+                  static_cast<double>(steps * k) / s);
+    std::printf("cache_runs %zu\n", cache.runs());
+    std::printf("cache_steps_with_cache %lld\n", static_cast<long long>(steps_cached));
+    std::printf("cache_steps_without_cache %lld\n", static_cast<long long>(steps_fresh));
+    std::printf("cache_wall_seconds %.3f\n", cache_wall);
+    std::printf("cache_estimated_without_seconds %.3f\n", estimate);
+    std::printf("cache_estimated_saving_seconds %.3f\n", estimate - cache_wall);
+    std::printf("cache_estimated_saving_percent %.2f\n", 100 * (estimate - cache_wall) / estimate);
+    if (uncached) {
+      std::printf("cache_fresh_per_frequency_wall_seconds %.3f\n", fresh_wall);
+      std::printf("cache_measured_saving_seconds %.3f\n", fresh_wall - cache_wall);
+      std::printf("cache_measured_saving_percent %.2f\n", 100 * (fresh_wall - cache_wall) / fresh_wall);
+      std::printf("check_cached_equals_fresh_responses %d\n", identical ? 1 : 0);
+    }
+
+    const double wall = since(run_clock);
+    std::printf("total_seconds %.2f\n", wall);
+    // below 100 % the core was shared with other work: the timings are pessimistic
+    std::printf("cpu_use_percent %.1f\n", 100 * static_cast<double>(std::clock() - run_cpu) / CLOCKS_PER_SEC / wall);
+    std::string cmd = std::string(argv[0]) + " --t0 " + fmt(t0) + " --tau " + fmt(tau) + " --pulses " + fmt(pulses) +
+                      " --alpha " + fmt(alpha) + " --every " + std::to_string(every) + " --series-every " +
+                      std::to_string(series_every) + " --corr-every " + std::to_string(corr_every) + " --repeat " +
+                      std::to_string(repeat) + " --frequencies " + std::to_string(frequencies) + " --n-min " +
+                      fmt(n_min) + " --n-max " + fmt(n_max) + (uncached ? "" : " --no-uncached");
+    for (const auto& o : overrides) cmd += " --set " + o;
+    std::printf("reproduce: %s\n", cmd.c_str());
+  } catch (const slipfork::InputError& e) {
+    std::fprintf(stderr, "bench_replicas: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_replicas: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
