@@ -35,6 +35,7 @@ add_library(slipfork_core STATIC
   engine/trajectory_file.cpp
   engine/lammps_export.cpp
   analysis/slips.cpp
+  analysis/advance_time.cpp
   analysis/layers.cpp
   analysis/correlation.cpp
   replica/perturbation.cpp
@@ -42,6 +43,7 @@ add_library(slipfork_core STATIC
   replica/replica.cpp
   jobs/commands.cpp
   jobs/driver.cpp
+  jobs/job.cpp
   jobs/progress.cpp
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})

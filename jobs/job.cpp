@@ -1,0 +1,268 @@
+#include "jobs/job.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <toml++/toml.h>
+
+namespace slipfork {
+namespace {
+
+const char* kDemoJob = R"(# The built-in demo: the first large slip of scene `paper`, P+ at 10 frequencies.
+[trajectory]
+file = "demo_traj.h5"
+until = 6000.0
+
+[slips]
+min_size = 5.0
+count = 1
+
+[forks]
+window = 10.0
+spacing = 0.5
+
+[pulses]
+pulses = { from = 1.0, to = 100.0, count = 10, spacing = "log" }
+kinds = ["P+"]
+shapes = ["train"]
+alpha = [0.02]
+tau = 10.0
+
+[reduce]
+beta = 0.2
+
+[output]
+file = "demo_results.h5"
+)";
+
+class Reader {
+ public:
+  Reader(const toml::table& root, std::string origin) : root_(root), origin_(std::move(origin)) {}
+
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    throw InputError(origin_ + ": key '" + key + "' " + what);
+  }
+  const toml::table* section(const std::string& name, bool required) const {
+    const toml::node* node = root_.get(name);
+    if (!node) {
+      if (required) throw InputError(origin_ + ": missing section [" + name + "]");
+      return nullptr;
+    }
+    if (!node->is_table()) fail(name, "must be a section");
+    return node->as_table();
+  }
+  double number(const toml::table& t, const std::string& sec, const std::string& key, std::optional<double> fallback) const {
+    const toml::node* node = t.get(key);
+    const std::string name = sec + "." + key;
+    if (!node) {
+      if (!fallback) fail(name, "is missing");
+      return *fallback;
+    }
+    if (node->is_floating_point()) return *node->value_exact<double>();
+    if (node->is_integer()) return static_cast<double>(*node->value_exact<std::int64_t>());
+    fail(name, "must be a number");
+  }
+  std::int64_t integer(const toml::table& t, const std::string& sec, const std::string& key, std::int64_t fallback) const {
+    const toml::node* node = t.get(key);
+    if (!node) return fallback;
+    if (!node->is_integer()) fail(sec + "." + key, "must be an integer");
+    return *node->value_exact<std::int64_t>();
+  }
+  std::string string(const toml::table& t, const std::string& sec, const std::string& key,
+                     std::optional<std::string> fallback) const {
+    const toml::node* node = t.get(key);
+    if (!node) {
+      if (!fallback) fail(sec + "." + key, "is missing");
+      return *fallback;
+    }
+    if (!node->is_string()) fail(sec + "." + key, "must be a string");
+    return *node->value_exact<std::string>();
+  }
+  std::vector<double> numbers(const toml::table& t, const std::string& sec, const std::string& key) const {
+    std::vector<double> out;
+    const toml::node* node = t.get(key);
+    if (!node) return out;
+    const toml::array* a = node->as_array();
+    if (!a) fail(sec + "." + key, "must be a list of numbers");
+    for (const auto& item : *a) {
+      if (item.is_floating_point()) out.push_back(*item.value_exact<double>());
+      else if (item.is_integer()) out.push_back(static_cast<double>(*item.value_exact<std::int64_t>()));
+      else fail(sec + "." + key, "must be a list of numbers");
+    }
+    return out;
+  }
+  std::vector<std::string> strings(const toml::table& t, const std::string& sec, const std::string& key,
+                                   std::vector<std::string> fallback) const {
+    const toml::node* node = t.get(key);
+    if (!node) return fallback;
+    const toml::array* a = node->as_array();
+    if (!a) fail(sec + "." + key, "must be a list of strings");
+    std::vector<std::string> out;
+    for (const auto& item : *a) {
+      if (!item.is_string()) fail(sec + "." + key, "must be a list of strings");
+      out.push_back(*item.value_exact<std::string>());
+    }
+    return out;
+  }
+  void only(const toml::table& t, const std::string& sec, const std::set<std::string>& allowed) const {
+    for (const auto& [k, v] : t)
+      if (!allowed.count(std::string(k.str()))) fail(sec + "." + std::string(k.str()), "is unknown (see README, Sweep jobs)");
+  }
+  const std::string& origin() const { return origin_; }
+
+ private:
+  const toml::table& root_;
+  std::string origin_;
+};
+
+void require(bool ok, const Reader& r, const std::string& key, const std::string& what) {
+  if (!ok) r.fail(key, what);
+}
+
+}  // namespace
+
+SweepJob parse_job(const std::string& text, const std::string& origin) {
+  toml::table root;
+  try {
+    root = toml::parse(text, origin);
+  } catch (const toml::parse_error& err) {
+    std::ostringstream msg;
+    msg << origin << ":" << err.source().begin.line << ": not valid TOML: " << err.description();
+    throw InputError(msg.str());
+  }
+  const Reader r(root, origin);
+  for (const auto& [k, v] : root) {
+    const std::string name(k.str());
+    if (!std::set<std::string>{"trajectory", "scene", "slips", "forks", "pulses", "reduce", "output"}.count(name))
+      throw InputError(origin + ": unknown section [" + name + "] (see README, Sweep jobs)");
+  }
+  SweepJob job;
+  job.origin = origin;
+  job.text = text;
+
+  const toml::table& traj = *r.section("trajectory", true);
+  r.only(traj, "trajectory", {"file", "until", "snapshot_every", "series_every"});
+  job.trajectory = r.string(traj, "trajectory", "file", std::nullopt);
+  job.until = r.number(traj, "trajectory", "until", std::nullopt);
+  require(job.until > 0, r, "trajectory.until", "must be > 0");
+  if (traj.get("snapshot_every")) {
+    job.snapshot_every = r.number(traj, "trajectory", "snapshot_every", std::nullopt);
+    require(*job.snapshot_every > 0, r, "trajectory.snapshot_every", "must be > 0");
+  }
+  if (traj.get("series_every")) {
+    job.series_every = r.integer(traj, "trajectory", "series_every", 20);
+    require(*job.series_every >= 1, r, "trajectory.series_every", "must be >= 1");
+  }
+
+  if (const toml::table* scene = r.section("scene", false)) {
+    std::ostringstream text_of_scene;
+    text_of_scene << *scene;
+    job.scene = parse_config_text(text_of_scene.str(), origin + " [scene]");
+  }
+
+  if (const toml::table* slips = r.section("slips", false)) {
+    r.only(*slips, "slips", {"min_size", "count", "times"});
+    job.min_size = r.number(*slips, "slips", "min_size", 0.0);
+    require(job.min_size >= 0, r, "slips.min_size", "must be >= 0");
+    job.count = r.integer(*slips, "slips", "count", 0);
+    require(job.count >= 0, r, "slips.count", "must be >= 0");
+    job.times = r.numbers(*slips, "slips", "times");
+  }
+
+  const toml::table& forks = *r.section("forks", true);
+  r.only(forks, "forks", {"offsets", "window", "spacing"});
+  job.offsets = r.numbers(forks, "forks", "offsets");
+  if (forks.get("window") || forks.get("spacing")) {
+    require(job.offsets.empty(), r, "forks.window", "and forks.offsets exclude each other");
+    const double window = r.number(forks, "forks", "window", std::nullopt);
+    const double spacing = r.number(forks, "forks", "spacing", std::nullopt);
+    require(window > 0, r, "forks.window", "must be > 0");
+    require(spacing > 0 && spacing <= window, r, "forks.spacing", "must be > 0 and <= forks.window");
+    const auto n = static_cast<std::int64_t>(std::floor(window / spacing + 1e-9));
+    for (std::int64_t k = n; k >= 1; --k) job.offsets.push_back(static_cast<double>(k) * spacing);
+  }
+  require(!job.offsets.empty(), r, "forks.offsets", "is missing (give offsets, or window and spacing)");
+  for (const double o : job.offsets) require(o > 0, r, "forks.offsets", "must all be > 0 (times before the slip)");
+
+  const toml::table& pulses = *r.section("pulses", true);
+  r.only(pulses, "pulses", {"omega", "pulses", "kinds", "shapes", "alpha", "tau"});
+  job.tau = r.number(pulses, "pulses", "tau", 10.0);
+  require(job.tau > 0, r, "pulses.tau", "must be > 0");
+  job.omegas = r.numbers(pulses, "pulses", "omega");
+  if (const toml::node* n = pulses.get("pulses")) {
+    require(job.omegas.empty(), r, "pulses.pulses", "and pulses.omega exclude each other");
+    const toml::table* spec = n->as_table();
+    require(spec != nullptr, r, "pulses.pulses", "must be a table { from, to, count, spacing }");
+    r.only(*spec, "pulses.pulses", {"from", "to", "count", "spacing"});
+    const double from = r.number(*spec, "pulses.pulses", "from", std::nullopt);
+    const double to = r.number(*spec, "pulses.pulses", "to", std::nullopt);
+    const std::int64_t count = r.integer(*spec, "pulses.pulses", "count", 0);
+    const std::string spacing = r.string(*spec, "pulses.pulses", "spacing", std::string("log"));
+    require(from > 0 && to >= from, r, "pulses.pulses.from", "must be > 0 and <= pulses.pulses.to");
+    require(count >= 1, r, "pulses.pulses.count", "must be >= 1");
+    require(spacing == "log" || spacing == "linear", r, "pulses.pulses.spacing", "must be \"log\" or \"linear\"");
+    for (std::int64_t k = 0; k < count; ++k) {
+      const double f = count == 1 ? 0.0 : static_cast<double>(k) / static_cast<double>(count - 1);
+      const double n_pulses = spacing == "log" ? from * std::pow(to / from, f) : from + (to - from) * f;
+      job.omegas.push_back(omega_of_pulses(n_pulses, job.tau));
+    }
+  }
+  require(!job.omegas.empty(), r, "pulses.omega", "is missing (give omega, or pulses = { from, to, count })");
+  for (const double w : job.omegas) require(w > 0, r, "pulses.omega", "must all be > 0");
+  for (const auto& k : r.strings(pulses, "pulses", "kinds", {"P+"})) {
+    try {
+      job.kinds.push_back(parse_kind(k));
+    } catch (const InputError&) {
+      r.fail("pulses.kinds", "has '" + k + "': expected P+, P-, sigma+ or sigma-");
+    }
+  }
+  for (const auto& s : r.strings(pulses, "pulses", "shapes", {"train"})) {
+    try {
+      job.shapes.push_back(parse_shape(s));
+    } catch (const InputError&) {
+      r.fail("pulses.shapes", "has '" + s + "': expected train, single or sine");
+    }
+  }
+  job.alphas = r.numbers(pulses, "pulses", "alpha");
+  if (!pulses.get("alpha")) job.alphas = {0.02};
+  require(!job.alphas.empty(), r, "pulses.alpha", "must not be empty");
+  for (const double a : job.alphas) require(a >= 0, r, "pulses.alpha", "must all be >= 0");
+  require(!job.kinds.empty(), r, "pulses.kinds", "must not be empty");
+  require(!job.shapes.empty(), r, "pulses.shapes", "must not be empty");
+
+  if (const toml::table* reduce = r.section("reduce", false)) {
+    r.only(*reduce, "reduce", {"beta"});
+    job.beta = r.number(*reduce, "reduce", "beta", 0.2);
+    require(job.beta > 0 && job.beta <= 1, r, "reduce.beta", "must be in (0, 1]");
+  }
+
+  const toml::table& output = *r.section("output", true);
+  r.only(output, "output", {"file"});
+  job.results = r.string(output, "output", "file", std::nullopt);
+  require(job.results != job.trajectory, r, "output.file", "must differ from trajectory.file");
+  return job;
+}
+
+SweepJob load_job(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot read the job file");
+  std::stringstream text;
+  text << in.rdbuf();
+  return parse_job(text.str(), path);
+}
+
+SweepJob demo_job() { return parse_job(kDemoJob, "built-in demo"); }
+
+std::vector<std::string> conflicting_keys(const SweepJob& stored, const SweepJob& given) {
+  std::vector<std::string> out;
+  if (stored.trajectory != given.trajectory) out.push_back("trajectory.file");
+  if (stored.tau != given.tau) out.push_back("pulses.tau");
+  if (stored.scene.has_value() != given.scene.has_value()) out.push_back("scene");
+  else if (stored.scene)
+    for (const auto& key : differing_keys(*stored.scene, *given.scene)) out.push_back("scene." + key);
+  return out;
+}
+
+}  // namespace slipfork
