@@ -44,10 +44,12 @@ add_library(slipfork_core STATIC
   jobs/commands.cpp
   jobs/driver.cpp
   jobs/job.cpp
+  jobs/results_file.cpp
+  jobs/sweep.cpp
   jobs/progress.cpp
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
-target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen)
+target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen MPI::MPI_CXX)
 target_compile_definitions(slipfork_core PUBLIC SLIPFORK_VERSION="${PROJECT_VERSION}")
 
 add_executable(slipfork jobs/main.cpp)

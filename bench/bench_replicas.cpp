@@ -22,7 +22,7 @@
 //
 // Usage: bench_replicas [--t0 T] [--tau TAU] [--pulses N] [--alpha A] [--every S]
 //                       [--series-every S] [--corr-every S] [--repeat R]
-//                       [--frequencies F] [--n-min N] [--n-max N] [--no-uncached]
+//                       [--frequencies F] [--n-min N] [--n-max N] [--cache-repeat R] [--no-uncached]
 //                       [--set KEY=VALUE]...
 // Output: one `name value...` line per figure; the last line reproduces them.
 #include <algorithm>
@@ -56,7 +56,7 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
                "bench_replicas: %s\n"
                "usage: bench_replicas [--t0 T] [--tau TAU] [--pulses N] [--alpha A] [--every S]\n"
                "                      [--series-every S] [--corr-every S] [--repeat R]\n"
-               "                      [--frequencies F] [--n-min N] [--n-max N] [--no-uncached]\n"
+               "                      [--frequencies F] [--n-min N] [--n-max N] [--cache-repeat R] [--no-uncached]\n"
                "                      [--set KEY=VALUE]...\n",
                why);
   std::exit(2);
@@ -104,7 +104,7 @@ std::string fmt(double v) {
 int main(int argc, char** argv) {
   double t0 = 140.0, tau = 10.0, pulses = 10.0, alpha = 0.02;
   long long every = 10, series_every = 20, corr_every = 10;
-  int repeat = 5, frequencies = 16;
+  int repeat = 7, frequencies = 16, cache_repeat = 3;
   double n_min = 1.0, n_max = 1000.0;
   bool uncached = true;
   std::vector<std::string> overrides;
@@ -123,6 +123,7 @@ int main(int argc, char** argv) {
       else if (arg == "--series-every") series_every = std::stoll(value());
       else if (arg == "--corr-every") corr_every = std::stoll(value());
       else if (arg == "--repeat") repeat = std::stoi(value());
+      else if (arg == "--cache-repeat") cache_repeat = std::stoi(value());
       else if (arg == "--frequencies") frequencies = std::stoi(value());
       else if (arg == "--n-min") n_min = std::stod(value());
       else if (arg == "--n-max") n_max = std::stod(value());
@@ -135,7 +136,7 @@ int main(int argc, char** argv) {
     }
   }
   if (!(t0 >= 0) || !(tau > 0) || !(pulses > 0) || !(alpha > 0) || every < 1 || series_every < 1 || corr_every < 1 ||
-      repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min))
+      repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min))
     usage("need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, --repeat, "
           "--frequencies, --n-min > 0; --n-max >= --n-min");
 
@@ -373,46 +374,57 @@ int main(int argc, char** argv) {
     }
     std::printf("cache_frequencies %d\n", frequencies);
     std::printf("cache_pulses_range %.6g %.6g\n", n_min, n_max);
-    slipfork::ReferenceCache cache;
+    // Each repetition: the sweep with one cache, the reference alone once per
+    // distinct k, the sweep with a fresh cache per frequency; the fastest of
+    // each counts (per frequency and in total).
     std::vector<slipfork::Response> cached(ps.size()), fresh(ps.size());
-    std::vector<double> t_cached(ps.size()), t_fresh(ps.size(), 0.0);
+    std::vector<double> t_cached(ps.size(), inf), t_fresh(ps.size(), inf);
     std::vector<bool> hit(ps.size());
-    std::int64_t steps_cached = 0, steps_fresh = 0;
-    clock = Clock::now();
-    for (std::size_t i = 0; i < ps.size(); ++i) {
-      const std::size_t runs_before = cache.runs();
-      const auto c = Clock::now();
-      cached[i] = slipfork::respond(fork, ps[i], cache);
-      t_cached[i] = since(c);
-      hit[i] = cache.runs() == runs_before;
-      steps_cached += steps * cached[i].k * (hit[i] ? 1 : 2);
-      steps_fresh += 2 * steps * cached[i].k;
-    }
-    const double cache_wall = since(clock);
-    // the reference alone, once per distinct k
     std::map<std::int64_t, double> t_reference;
-    for (const auto& r : cached)
-      if (!t_reference.count(r.k)) {
+    std::int64_t steps_cached = 0, steps_fresh = 0;
+    double cache_wall = inf, fresh_wall = inf;
+    std::size_t cache_runs = 0;
+    bool identical = true;
+    for (int r = 0; r < cache_repeat; ++r) {
+      slipfork::ReferenceCache cache;
+      steps_cached = steps_fresh = 0;
+      clock = Clock::now();
+      for (std::size_t i = 0; i < ps.size(); ++i) {
+        const std::size_t runs_before = cache.runs();
         const auto c = Clock::now();
-        slipfork::run_replica(fork, r.k, tau, nullptr);
-        t_reference[r.k] = since(c);
+        const slipfork::Response resp = slipfork::respond(fork, ps[i], cache);
+        t_cached[i] = std::min(t_cached[i], since(c));
+        if (r == 0) cached[i] = resp;
+        identical = identical && same_response(resp, cached[i]);
+        hit[i] = cache.runs() == runs_before;
+        steps_cached += steps * resp.k * (hit[i] ? 1 : 2);
+        steps_fresh += 2 * steps * resp.k;
       }
+      cache_wall = std::min(cache_wall, since(clock));
+      cache_runs = cache.runs();
+      std::map<std::int64_t, bool> distinct;
+      for (const auto& resp : cached) distinct[resp.k] = true;
+      for (const auto& [k, unused] : distinct) {
+        const auto c = Clock::now();
+        slipfork::run_replica(fork, k, tau, nullptr);
+        const double s = since(c);
+        t_reference[k] = t_reference.count(k) ? std::min(t_reference[k], s) : s;
+      }
+      if (uncached) {
+        clock = Clock::now();
+        for (std::size_t i = 0; i < ps.size(); ++i) {
+          slipfork::ReferenceCache own;
+          const auto c = Clock::now();
+          fresh[i] = slipfork::respond(fork, ps[i], own);
+          t_fresh[i] = std::min(t_fresh[i], since(c));
+          identical = identical && same_response(fresh[i], cached[i]);
+        }
+        fresh_wall = std::min(fresh_wall, since(clock));
+      }
+    }
     double estimate = cache_wall;
     for (std::size_t i = 0; i < ps.size(); ++i)
       if (hit[i]) estimate += t_reference[cached[i].k];
-    double fresh_wall = 0;
-    bool identical = true;
-    if (uncached) {
-      clock = Clock::now();
-      for (std::size_t i = 0; i < ps.size(); ++i) {
-        slipfork::ReferenceCache own;
-        const auto c = Clock::now();
-        fresh[i] = slipfork::respond(fork, ps[i], own);
-        t_fresh[i] = since(c);
-        identical = identical && same_response(fresh[i], cached[i]);
-      }
-      fresh_wall = since(clock);
-    }
     std::printf("# frequency i n omega k cache_hit seconds_cached seconds_fresh_cache dX_over_alphaP0\n");
     for (std::size_t i = 0; i < ps.size(); ++i)
       std::printf("frequency %zu %.6g %.6g %lld %d %.4f %.4f %.6g\n", i, ps[i].omega * tau / (2 * std::numbers::pi), ps[i].omega,
@@ -422,7 +434,8 @@ int main(int argc, char** argv) {
     for (const auto& [k, s] : t_reference)
       std::printf("reference_seconds %lld %.4f %.1f\n", static_cast<long long>(k), s,
                   static_cast<double>(steps * k) / s);
-    std::printf("cache_runs %zu\n", cache.runs());
+    std::printf("cache_repeat %d\n", cache_repeat);
+    std::printf("cache_runs %zu\n", cache_runs);
     std::printf("cache_steps_with_cache %lld\n", static_cast<long long>(steps_cached));
     std::printf("cache_steps_without_cache %lld\n", static_cast<long long>(steps_fresh));
     std::printf("cache_wall_seconds %.3f\n", cache_wall);
@@ -433,7 +446,7 @@ int main(int argc, char** argv) {
       std::printf("cache_fresh_per_frequency_wall_seconds %.3f\n", fresh_wall);
       std::printf("cache_measured_saving_seconds %.3f\n", fresh_wall - cache_wall);
       std::printf("cache_measured_saving_percent %.2f\n", 100 * (fresh_wall - cache_wall) / fresh_wall);
-      std::printf("check_cached_equals_fresh_responses %d\n", identical ? 1 : 0);
+      std::printf("check_responses_identical_cached_fresh_and_repeated %d\n", identical ? 1 : 0);
     }
 
     const double wall = since(run_clock);
@@ -443,7 +456,7 @@ int main(int argc, char** argv) {
     std::string cmd = std::string(argv[0]) + " --t0 " + fmt(t0) + " --tau " + fmt(tau) + " --pulses " + fmt(pulses) +
                       " --alpha " + fmt(alpha) + " --every " + std::to_string(every) + " --series-every " +
                       std::to_string(series_every) + " --corr-every " + std::to_string(corr_every) + " --repeat " +
-                      std::to_string(repeat) + " --frequencies " + std::to_string(frequencies) + " --n-min " +
+                      std::to_string(repeat) + " --cache-repeat " + std::to_string(cache_repeat) + " --frequencies " + std::to_string(frequencies) + " --n-min " +
                       fmt(n_min) + " --n-max " + fmt(n_max) + (uncached ? "" : " --no-uncached");
     for (const auto& o : overrides) cmd += " --set " + o;
     std::printf("reproduce: %s\n", cmd.c_str());

@@ -98,12 +98,15 @@ std::optional<SeriesSample> TrajectoryDriver::advance(std::int64_t target) {
     rows_.record(e);
     sample = SeriesSample{e.time(), e.plate().VX, e.plate().X};
   }
-  if (step % snapshot_every_ == 0 || step == target) {
-    TrajectoryFile::append(path_, last_snapshot_, rows_, e.capture());
-    rows_.clear();
-    last_snapshot_ = step;
-  }
+  if (step % snapshot_every_ == 0 || step == target) snapshot_now();
   return sample;
+}
+
+void TrajectoryDriver::snapshot_now() {
+  if (engine_->step_count() == last_snapshot_) return;
+  TrajectoryFile::append(path_, last_snapshot_, rows_, engine_->capture());
+  rows_.clear();
+  last_snapshot_ = engine_->step_count();
 }
 
 }  // namespace slipfork

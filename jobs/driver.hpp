@@ -30,6 +30,7 @@ class TrajectoryDriver {
   explicit TrajectoryDriver(const DriverOptions& options);
 
   Engine& engine() { return *engine_; }
+  const Engine& engine() const { return *engine_; }
   const Config& config() const { return config_; }
   bool resumed() const { return resumed_; }
   // The series stored in the file up to the step driving starts from.
@@ -40,6 +41,9 @@ class TrajectoryDriver {
   // One step towards `target` (a snapshot is written on the snapshot grid
   // and at the target); returns the series row recorded at this step, if any.
   std::optional<SeriesSample> advance(std::int64_t target);
+  // Writes a snapshot at the current step now (off the grid: forks just
+  // before the current step then replay from it). Changes no dynamics.
+  void snapshot_now();
 
  private:
   std::string path_;

@@ -7,6 +7,7 @@
 #include "engine/engine.hpp"
 #include "engine/trajectory_file.hpp"
 #include "jobs/commands.hpp"
+#include "jobs/sweep.hpp"
 
 using namespace slipfork;
 
@@ -56,6 +57,22 @@ int main(int argc, char** argv) {
   relax_cmd->add_option("--window", relax.window, "length of the window (default 20)");
   relax_cmd->add_option("--every", relax.every, "steps between correlation points (default 10)");
 
+  std::string job_path;
+  auto* sweep_cmd = app.add_subcommand("sweep", "run (or continue) a sweep job under mpirun; the built-in demo without a job file");
+  sweep_cmd->add_option("job", job_path, "job file (TOML)");
+
+  std::string results_path;
+  std::optional<double> table_beta;
+  bool table_curves = false;
+  auto* table_cmd = app.add_subcommand("table", "advance times of a sweep: CSV slip,t_s,size,kind,shape,alpha,omega,dt_a,note");
+  table_cmd->add_option("results", results_path, "results file")->required();
+  table_cmd->add_option("--beta", table_beta, "threshold fraction of the slip size (default: the job's reduce.beta)");
+  table_cmd->add_flag("--curves", table_curves, "print the response curves: slip,kind,shape,alpha,omega,t,dx,response");
+
+  std::string status_path;
+  auto* status_cmd = app.add_subcommand("status", "where a sweep stands: done, pending and failed tasks");
+  status_cmd->add_option("results", status_path, "results file")->required();
+
   ExportOptions exp;
   auto* export_cmd = app.add_subcommand("export", "the state at a snapshot time as another program's input");
   export_cmd->add_option("trajectory", exp.path, "trajectory file")->required();
@@ -67,7 +84,7 @@ int main(int argc, char** argv) {
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
-    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork or relax)\n";
+    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, sweep, table or status)\n";
     return kExitBadInput;
   }
   try {
@@ -84,6 +101,9 @@ int main(int argc, char** argv) {
     if (*series_cmd) return series_command(series_path, std::cout);
     if (*export_cmd) return export_command(exp);
     if (*fork_cmd) return fork_command(fork, std::cout);
+    if (*sweep_cmd) return sweep_command(job_path, std::cout);
+    if (*table_cmd) return table_command(results_path, table_beta, table_curves, std::cout);
+    if (*status_cmd) return status_command(status_path, std::cout);
     if (*relax_cmd) return relax_command(relax, std::cout);
   } catch (const InputError& e) {
     std::cerr << "slipfork: " << e.what() << "\n";

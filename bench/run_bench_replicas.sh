@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Replica benchmark (bench/bench_replicas.cpp): driven step vs reference, perturbed and
+# relaxation replicas, what skipping unneeded outputs saves, and the reference cache over
+# one fork's frequency sweep. One core; about 1.5 minutes with the defaults on the
+# project's 2-core machine.
+#
+#   bench/run_bench_replicas.sh [BUILD_DIR] [bench_replicas arguments...]   (default: build)
+#
+# e.g. bench/run_bench_replicas.sh build --tau 10 --frequencies 16 --set grains.n=500
+# SKIP_BUILD=1 uses BUILD_DIR as it is. The full output is kept in BUILD_DIR/bench_replicas.txt;
+# its last line is the command that reproduces the figures.
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+build=${1:-build}
+shift || true
+
+if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
+  [[ -f "$build/CMakeCache.txt" ]] || cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "$build" -j2 --target bench_replicas >/dev/null
+fi
+[[ -x "$build/bench_replicas" ]] || { echo "no $build/bench_replicas" >&2; exit 1; }
+
+"$build/bench_replicas" "$@" | tee "$build/bench_replicas.txt"
+# every bitwise check must hold
+if awk '$1 ~ /^check_/ && $2 != 1 { bad = 1; print "CHECK FAILED: " $0 > "/dev/stderr" } END { exit !bad }' \
+  "$build/bench_replicas.txt"; then
+  exit 1
+fi
