@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's two Quick-start commands:
-#   bash jobs/quickstart.sh run    build, then drive the default scene to t = 5000 and print its slips
+#   bash jobs/quickstart.sh run    build, then run the built-in demo sweep under mpirun and print its table
 #   bash jobs/quickstart.sh test   build, then run the test suite
 # Enough on a fresh Debian machine as root: missing packages are installed first.
 set -euo pipefail
@@ -26,9 +26,11 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_
 
 case "${1:-}" in
   run)
-    # resumes traj.h5 if an earlier run left it
-    build/slipfork run --until 5000 --out traj.h5
-    build/slipfork slips traj.h5
+    # The built-in demo sweep on every core: drives scene `paper` to its first
+    # large slip, forks P+ replicas at 10 frequencies before it and prints the
+    # advance-time table. It continues demo_traj.h5 / demo_results.h5 if an
+    # earlier run left them.
+    mpirun --oversubscribe -np "$(nproc)" build/slipfork sweep
     ;;
   test)
     ctest --test-dir build --output-on-failure -j"$(nproc)"

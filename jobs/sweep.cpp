@@ -161,13 +161,14 @@ class Master {
       if (driving()) {
         if (const auto sample = driver_->advance(target_)) consider(detector_->feed(sample->t, sample->V_x, sample->X));
         if (!driving()) std::fprintf(stderr, "sweep: driving done at t = %g\n", driver_->engine().time());
-      } else if (ranks_ == 1) {
-        if (queue_.empty()) break;
-        run_locally();
-      } else if (queue_.empty() && in_flight_ == 0) {
-        break;
+        if (ranks_ > 1) serve(false);
+      } else {
+        if (queue_.empty() && in_flight_ == 0) break;
+        if (ranks_ > 1) serve(false);  // idle workers get tasks first
+        // then rank 0 works too: its results wait at most one task for it
+        if (!queue_.empty()) run_locally();
+        else if (in_flight_ > 0) serve(true);
       }
-      if (ranks_ > 1) serve(!driving());
       const auto now = std::chrono::steady_clock::now();
       if (now - last_print > std::chrono::seconds(5)) {
         last_print = now;
