@@ -30,7 +30,8 @@ struct ReplicaEnd {
 ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const Perturbation* perturbation);
 
 // The reference replica of each (fork step, k, tau), run once and shared by
-// every perturbed replica of that fork.
+// every perturbed replica of that fork. One cache serves one trajectory: the
+// key does not name the trajectory.
 class ReferenceCache {
  public:
   const ReplicaEnd& get(const ForkPoint& fork, std::int64_t k, double tau);
