@@ -1,5 +1,7 @@
 #include "jobs/job.hpp"
 
+#include <sys/stat.h>
+
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -246,6 +248,8 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
 }
 
 SweepJob load_job(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) throw InputError(path + ": cannot read the job file");
   std::ifstream in(path);
   if (!in) throw InputError(path + ": cannot read the job file");
   std::stringstream text;

@@ -111,6 +111,9 @@ int main(int argc, char** argv) {
   } catch (const SimulationError& e) {
     std::cerr << "slipfork: " << e.what() << "\n";
     return kExitUnphysical;
+  } catch (const std::exception& e) {
+    std::cerr << "slipfork: internal error: " << e.what() << "\n";
+    return 1;
   }
   return 0;
 }

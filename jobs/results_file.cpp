@@ -77,6 +77,7 @@ ResultsContent read_results(const std::string& path) {
       throw InputError(path + ": results format version is not " + std::to_string(kResultsFormatVersion));
     c.job_text = h5::read_string_attribute(file, "job");
     c.job_origin = h5::read_string_attribute(file, "job_origin");
+    c.dt = h5::read_attribute<double>(file, "dt");
     Handle slips = h5::open_group(file, "slips");
     const auto index = h5::read_vector<std::int64_t>(slips, "index");
     const auto t0 = h5::read_vector<double>(slips, "t_start");
@@ -120,15 +121,13 @@ ResultsContent read_results(const std::string& path) {
 }
 
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
-                   const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
+                   double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
                    const std::vector<FailedTask>& failed) {
   h5::write_atomically(path, exists, [&](hid_t file) {
     if (!exists) {
       h5::write_string_attribute(file, "format", kResultsFormat);
       h5::write_attribute<std::int32_t>(file, "format_version", kResultsFormatVersion);
       h5::write_string_attribute(file, "code_version", code_version());
-      h5::write_string_attribute(file, "job", job_text);
-      h5::write_string_attribute(file, "job_origin", job_origin);
       Handle results = h5::create_group(file, "results");
       ReplicaResult proto;
       for_each_column(
@@ -136,6 +135,9 @@ void write_results(const std::string& path, bool exists, const std::string& job_
           [&](const char* n, double&) { h5::create_extendible<double>(results, n); },
           [&](const char* n, std::int32_t&) { h5::create_extendible<std::int32_t>(results, n); });
     }
+    h5::write_string_attribute(file, "job", job_text);
+    h5::write_string_attribute(file, "job_origin", job_origin);
+    h5::write_attribute(file, "dt", dt);
     write_slips(file, slips);
     write_failed(file, failed);
     if (new_results.empty()) return;

@@ -31,7 +31,8 @@ struct FailedTask {
 };
 
 struct ResultsContent {
-  std::string job_text, job_origin;
+  std::string job_text, job_origin;  // the latest version of the job
+  double dt = 0;                     // the trajectory's time step
   std::vector<SlipRecord> slips;
   std::vector<ReplicaResult> results;
   std::vector<FailedTask> failed;
@@ -42,7 +43,7 @@ ResultsContent read_results(const std::string& path);
 // Creates the file, or rewrites it with `slips` and `failed` replaced and
 // `new_results` appended (atomically either way).
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
-                   const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
+                   double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
                    const std::vector<FailedTask>& failed);
 
 }  // namespace slipfork

@@ -143,8 +143,14 @@ class Master {
       for (const auto& r : stored.results) done_.insert(key_of(r));
       results_done_ = stored.results.size();
       failed_ = stored.failed;
+      for (const auto& slip : stored.slips) stored_slips_[slip.index] = slip;
       results_exist_ = true;
     }
+    // tau must be whole steps of every dt / k: check it on dt before any file is made
+    const double dt = job.scene ? job.scene->run.dt
+                                : (exists(job.trajectory) ? TrajectoryFile(job.trajectory).header().config.run.dt
+                                                          : load_config("", {}).run.dt);
+    whole_steps_of(job.tau, dt, job.origin + ": key 'pulses.tau'");
     driver_.emplace(DriverOptions{job.trajectory, job.scene, job.snapshot_every, job.series_every});
     dt_ = driver_->config().run.dt;
     target_ = std::max<std::int64_t>(driver_->engine().step_count(), std::llround(job.until / dt_));
@@ -172,11 +178,11 @@ class Master {
       const auto now = std::chrono::steady_clock::now();
       if (now - last_print > std::chrono::seconds(5)) {
         last_print = now;
-        progress(std::chrono::duration<double>(now - start).count());
+        progress();
       }
     }
     for (int r = 1; r < ranks_; ++r) MPI_Send(nullptr, 0, MPI_DOUBLE, r, kStop, MPI_COMM_WORLD);
-    progress(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    progress();
     return 0;
   }
 
@@ -214,12 +220,21 @@ class Master {
               if (!done_.count(key)) task.replicas.push_back({kind, shape, alpha, omega});
             }
       ++tasks_total_;
-      if (task.replicas.empty()) ++tasks_done_;
-      else queue_.push_back(task);
+      if (task.replicas.empty()) {
+        ++tasks_done_;
+        continue;
+      }
+      // a task that failed before is tried again: its old failure goes
+      std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == index && f.fork_step == fork_step; });
+      queue_.push_back(task);
     }
     write({});
     std::fprintf(stderr, "sweep: slip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued\n",
                  static_cast<long long>(index), slip->t_start, slip->size, queue_.size());
+  }
+
+  void started_tasks() {
+    if (!first_task_) first_task_ = std::chrono::steady_clock::now();
   }
 
   void record(const std::vector<ReplicaResult>& rows, double steps) {
@@ -231,11 +246,17 @@ class Master {
   }
 
   void write(const std::vector<ReplicaResult>& rows) {
-    write_results(job_.results, results_exist_, job_.text, job_.origin, selected_, rows, failed_);
+    // slips selected by an earlier version of the job keep their rows
+    std::map<std::int64_t, SlipRecord> slips = stored_slips_;
+    for (const auto& slip : selected_) slips[slip.index] = slip;
+    std::vector<SlipRecord> all;
+    for (const auto& [index, slip] : slips) all.push_back(slip);
+    write_results(job_.results, results_exist_, job_.text, job_.origin, dt_, all, rows, failed_);
     results_exist_ = true;
   }
 
   void run_locally() {
+    started_tasks();
     const Task task = queue_.front();
     queue_.pop_front();
     double steps = 0;
@@ -290,6 +311,7 @@ class Master {
       while (!idle_.empty() && !queue_.empty()) {
         const int worker = idle_.front();
         idle_.pop_front();
+        started_tasks();
         assigned_[worker] = queue_.front();
         queue_.pop_front();
         const auto message = encode(assigned_[worker]);
@@ -300,7 +322,9 @@ class Master {
     }
   }
 
-  void progress(double elapsed) const {
+  void progress() const {
+    const double elapsed =
+        first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
     const std::size_t left = queue_.size() + static_cast<std::size_t>(in_flight_);
     const double per_task = tasks_done_ > 0 ? elapsed / static_cast<double>(tasks_done_) : NAN;
@@ -316,6 +340,7 @@ class Master {
   double dt_ = 0;
   std::int64_t target_ = 0, slips_seen_ = 0;
   std::vector<SlipRecord> selected_;
+  std::map<std::int64_t, SlipRecord> stored_slips_;
   std::set<std::size_t> matched_times_;
   std::set<ReplicaKey> done_;
   std::vector<FailedTask> failed_;
@@ -326,6 +351,7 @@ class Master {
   std::size_t tasks_total_ = 0, tasks_done_ = 0, results_done_ = 0;
   double replica_steps_ = 0;
   bool results_exist_ = false;
+  std::optional<std::chrono::steady_clock::time_point> first_task_;
 };
 
 void worker(const SweepJob& job) {
@@ -411,7 +437,7 @@ int status_command(const std::string& path, std::ostream& out) {
   for (const auto& [task, n] : per_task)
     if (n >= per_fork) forks_done.insert(task);
   // fork times before t = 0 are skipped, as the sweep skips them
-  const double dt = TrajectoryFile(job.trajectory).header().config.run.dt;
+  const double dt = c.dt;
   std::size_t expected_tasks = 0;
   for (const auto& s : c.slips)
     for (const double offset : job.offsets) expected_tasks += std::llround((s.t_start - offset) / dt) >= 0;

@@ -44,3 +44,21 @@ TEST_CASE("k_t defaults to 2/7 k_n unless set, and overrides apply after the fil
   CHECK(overridden.contact.kn == 700.0);
   std::filesystem::remove_all(dir);
 }
+
+TEST_CASE("test names are safe for ctest's list handling", "[config]") {
+  // A ';' or a bracket in a test name merges ctest's entries silently, so
+  // later tests would never run under ctest. Scan the test sources.
+  for (const auto& entry : std::filesystem::directory_iterator(std::string(SLIPFORK_SOURCE_DIR) + "/tests")) {
+    if (entry.path().extension() != ".cpp") continue;
+    std::ifstream in(entry.path());
+    std::string line;
+    while (std::getline(in, line)) {
+      const auto at = line.find("TEST_CASE(\"");
+      if (at == std::string::npos) continue;
+      const auto start = at + 11, end = line.find('"', start);
+      const std::string name = line.substr(start, end - start);
+      INFO(entry.path().filename().string() << ": " << name);
+      CHECK(name.find_first_of(";[]") == std::string::npos);
+    }
+  }
+}

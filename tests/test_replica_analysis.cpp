@@ -114,7 +114,7 @@ TEST_CASE("a pulse applies 0, alpha X, 0 at s = 0, pi / omega, 2 pi / omega alon
         }
 }
 
-TEST_CASE("the waveforms are (1 - cos omega s) / 2, its first period, and sin omega s; n pulses over tau",
+TEST_CASE("the waveforms are (1 - cos omega s) / 2, its first period, and sin omega s, with n pulses over tau",
           "[replica]") {
   for (const double omega : {0.2 * pi, 1.7 * pi, 37.3, 200 * pi})
     for (int j = 0; j <= 200; ++j) {
@@ -193,7 +193,7 @@ TEST_CASE("a single-pulse replica is the train replica with the forcing removed 
   }
 }
 
-TEST_CASE("layer z holds heights in [z, z + 1): boundaries go up, empty layers are absent", "[replica]") {
+TEST_CASE("layer z holds heights from z up to but not including z + 1: boundaries go up, empty layers are absent", "[replica]") {
   const double below_one = std::nextafter(1.0, 0.0);
   // every x and mean below is exact in binary, so the means compare exactly
   const std::vector<double> heights = {0.0, 0.25, below_one, 1.0, 1.5, 2.0, 2.75, 4.0};

@@ -328,7 +328,7 @@ TEST_CASE("respond reports its k and shares one reference per fork, k and tau", 
 
 TEST_CASE("slipfork fork and relax refuse bad input with exit 2 and a message naming the problem", "[replica]") {
   const std::string file = replica_trajectory().path;
-  const std::string ok = "fork " + file + " --at 32.5 --kind P+ --alpha 0.05 ";
+  const std::string good = "fork " + file + " --at 32.5 --kind P+ ", ok = good + "--alpha 0.05 ";
   struct Case {
     std::string what, args, expected;
   };
@@ -338,7 +338,7 @@ TEST_CASE("slipfork fork and relax refuse bad input with exit 2 and a message na
       {"a fork time off the step grid", "fork " + file + " --at 32.5012 --kind P+ --omega 6 --alpha 0.05",
        "not a whole number of steps"},
       {"an unknown kind", "fork " + file + " --at 32.5 --kind Q+ --omega 6 --alpha 0.05", "--kind 'Q+'"},
-      {"alpha < 0", ok + "--omega 6 --alpha=-0.01", "--alpha must be >= 0"},
+      {"alpha < 0", good + "--omega 6 --alpha=-0.01", "--alpha must be >= 0"},
       {"omega = 0", ok + "--omega 0", "--omega must be > 0"},
       {"omega < 0", ok + "--omega=-3", "--omega must be > 0"},
       {"both --omega and --pulses", ok + "--omega 6 --pulses 3", "exactly one of --omega and --pulses"},
