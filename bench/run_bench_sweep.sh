@@ -17,9 +17,9 @@
 #   tasks: 3 slips x 10 fork times = 30; per task 8 frequencies (n = 1..1000 pulses over
 #   tau = 10, log-spaced, so k = 1,1,1,1,1,2,4,10) x 2 kinds (P+, P-) = 16 perturbed replicas
 #   + 4 references (k = 1, 2, 4, 10): 59 x 2000 replica steps per task, plus the replay.
-# With P > 1, rank 0 is the master (hands out tasks, writes the results) and runs no replica
-# when it has workers (jobs/sweep.cpp), so P ranks have P - 1 workers: the efficiency is given
-# per rank, rate(P) / (P rate(1)), and per worker, rate(P) / ((P - 1) rate(1)).
+# With P > 1, rank 0 is the master (drives, hands out tasks, writes the results) and, once the
+# trajectory is driven (here at once), runs tasks too (jobs/sweep.cpp). The efficiency is given
+# per rank, rate(P) / (P rate(1)), and per non-master rank, rate(P) / ((P - 1) rate(1)).
 set -euo pipefail
 
 cd "$(dirname "$0")/.."

@@ -9,6 +9,7 @@
 #include <deque>
 #include <map>
 #include <set>
+#include <thread>
 #include <tuple>
 
 #include "analysis/advance_time.hpp"
@@ -22,6 +23,19 @@ namespace slipfork {
 namespace {
 
 enum Tag : int { kReady = 1, kTask = 2, kStop = 3, kResult = 4, kFailed = 5 };
+
+// Waits for a message without spinning: Open MPI's blocking probe polls a
+// core at full speed, which on a machine with as many ranks as cores takes
+// it from the ranks doing replica work. A task lasts about a second, so a
+// millisecond of latency costs nothing.
+void wait_for_message(int source, MPI_Status* status) {
+  int flag = 0;
+  while (true) {
+    MPI_Iprobe(source, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, status);
+    if (flag) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
 
 // A task is one fork with every replica it still needs: the fork's
 // reference replica is then shared by all of them (ReferenceCache) and the
@@ -276,7 +290,7 @@ class Master {
       int flag = 0;
       MPI_Status status;
       if (block) {
-        MPI_Probe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &status);
+        wait_for_message(MPI_ANY_SOURCE, &status);
         flag = 1;
         block = false;
       } else {
@@ -358,7 +372,7 @@ void worker(const SweepJob& job) {
   MPI_Send(nullptr, 0, MPI_DOUBLE, 0, kReady, MPI_COMM_WORLD);
   while (true) {
     MPI_Status status;
-    MPI_Probe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &status);
+    wait_for_message(0, &status);
     int length = 0;
     MPI_Get_count(&status, MPI_DOUBLE, &length);
     std::vector<double> buffer(static_cast<std::size_t>(length));

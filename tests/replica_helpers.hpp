@@ -1,6 +1,7 @@
 // Shared fixtures of the [replica] tests: one short driven trajectory of the
 // small scene, made once per test process, and a fork inside a stick phase.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>

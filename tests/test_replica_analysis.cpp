@@ -306,6 +306,33 @@ TEST_CASE("a replica's layer means use x + lx image_x, heights above the bottom 
   }
 }
 
+TEST_CASE("a replica's layer heights are measured from the bottom plate, wherever it stands", "[replica]") {
+  // The same fork lifted by 0.5 along z (bottom plate, grains, top plate,
+  // neighbour-build positions): the physics is translation invariant, so
+  // the layers must hold the same grains; heights taken from z = 0 instead
+  // of the bottom plate would move about half the grains up a layer. The
+  // lift changes the rounding of every z, so the two replicas agree to
+  // roundoff over 50 steps, not bitwise: in a stick phase nothing grows
+  // it (observed ~2e-15), so means to 1e-12.
+  const ForkPoint& fork = stick_fork().fork;
+  const double lift = 0.5;
+  ForkPoint lifted = fork;
+  for (double& z : lifted.geometry.bottom_z) z += lift;
+  for (double& z : lifted.state.z) z += lift;
+  for (double& z : lifted.state.build_z) z += lift;
+  lifted.state.Z += lift;
+  lifted.state.build_Z += lift;
+  const ReplicaEnd base = run_replica(fork, 1, 0.25, nullptr), moved = run_replica(lifted, 1, 0.25, nullptr);
+  REQUIRE(moved.layers.size() == base.layers.size());
+  for (const auto& [layer, mean] : base.layers) {
+    INFO("layer " << layer);
+    REQUIRE(moved.layers.count(layer) == 1);
+    CHECK(moved.layers.at(layer).count == mean.count);
+    CHECK(std::fabs(moved.layers.at(layer).mean_x - mean.mean_x) <= 1e-12);
+  }
+  CHECK(std::fabs(moved.plate_Z - lift - base.plate_Z) <= 1e-12);
+}
+
 TEST_CASE("velocity correlation: C(t, t) = 1 and the analytic C of synthetic histories", "[replica]") {
   const int n = 50;
   std::vector<double> ox(n), oy(n), oz(n);

@@ -104,6 +104,41 @@ TEST_CASE("a perturbed replica with alpha = 0 equals its reference bit for bit, 
   }
 }
 
+TEST_CASE("run_replica applies the load f(t_p - t) at each step's own time, at dt / k", "[replica]") {
+  // The SPEC's forcing written out: at the force evaluation of step m of
+  // the replica (time t + m dt / k) the plate gets pulse_force at
+  // s = m dt / k, with X = P0 or sigma(t) and the area Lx Ly. A replica run
+  // by hand with it must end bitwise where run_replica ends (a forcing one
+  // step late, at the master's dt, or with another X or area would not).
+  const ForkPoint& fork = stick_fork().fork;
+  const double tau = 0.5, p0 = fork.config.load.p0, area = fork.config.box.lx * fork.config.box.ly;
+  const double lx = fork.config.box.lx;
+  for (const double omega : {omega_of_pulses(1.5, tau), 30 * std::numbers::pi})
+    for (const PulseKind kind : kKinds)
+      for (const PulseShape shape : kShapes) {
+        const Perturbation p{kind, shape, omega, 0.05, tau};
+        const std::int64_t k = step_divisor(omega, fork.config.run.dt);
+        INFO(kind_name(kind) << " " << shape_name(shape) << " omega " << omega << " k " << k);
+        Engine engine = replica_engine(fork, k);
+        const double dt = fork.config.run.dt / static_cast<double>(k), sigma = fork.sigma;
+        const std::int64_t first = engine.step_count(), steps = std::llround(tau / dt);
+        engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
+          pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
+        });
+        engine.run_steps(steps);
+        const Particles& g = engine.particles();
+        std::vector<double> heights(g.n_grains), x(g.n_grains);
+        for (int i = 0; i < g.n_grains; ++i) {
+          heights[i] = g.z[i] - engine.bottom_height();
+          x[i] = g.x[i] + lx * g.image_x[i];
+        }
+        const ReplicaEnd by_hand{layer_means(heights, x), engine.plate().X, engine.plate().Z, steps};
+        const std::string report = end_divergence(run_replica(fork, k, tau, &p), by_hand);
+        INFO(report);
+        CHECK(report.empty());
+      }
+}
+
 TEST_CASE("an engine whose plate forcing adds alpha = 0 pulses ends bitwise equal to one without forcing",
           "[replica]") {
   // run_replica installs no forcing at alpha = 0, so the test above cannot
@@ -419,4 +454,25 @@ TEST_CASE("slipfork relax prints lag,C from lag 0 with C = 1, lags every * dt ap
     CHECK(printed_equal(std::stod(cells[0]), static_cast<double>(10 * (n - 1)) * dt));
     CHECK(printed_equal(std::stod(cells[1]), r.C[n - 1]));
   }
+}
+
+TEST_CASE("KNOWN BUG: a fork time off the step grid is refused late in a long trajectory too", "[replica][!shouldfail]") {
+  // fork_at accepts |t / dt - n| up to 1e-6 n steps: past n = 5e5 (t = 2500
+  // at dt = 5e-3) that is half a step or more, so any time is rounded to a
+  // step and never refused. A file whose one snapshot stands at step
+  // 2,000,000 (t = 10000; the state of step 0 relabelled, it is only
+  // restored) shows it: t = 10000.001 is 0.2 steps off the grid and is
+  // taken as t = 10000. [!shouldfail] until fork_at is fixed (see the
+  // report); then drop the tag.
+  const TrajectoryFile source(replica_trajectory().path);
+  DynamicState state = source.snapshot(0);
+  state.step = 2000000;
+  const fs::path dir = scratch_dir("replica_long");
+  const std::string path = (dir / "long.h5").string();
+  TrajectoryFile::create(path, source.header(), source.geometry(), Series{}, state);
+  const TrajectoryFile file(path);
+  CHECK_NOTHROW(fork_at(file, 10000.0));
+  CHECK_THROWS_WITH(fork_at(file, 10000.001), Catch::Contains("not a whole number of steps"));
+  CHECK_THROWS_WITH(fork_at(file, 10000.0025), Catch::Contains("not a whole number of steps"));
+  fs::remove_all(dir);
 }
