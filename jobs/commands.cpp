@@ -38,11 +38,11 @@ int run_command(const RunOptions& options) {
   else if (!file_exists(options.out))
     asked = load_config("", {});
   // the step grid is the configuration's: check --until before any file is made
-  if (asked) whole_steps_of(options.until, asked->run.dt, "--until");
+  if (asked) whole_steps(options.until, asked->run.dt, "--until");
   TrajectoryDriver driver({options.out, asked, options.snapshot_every, options.series_every});
   Engine& engine = driver.engine();
   const Config& config = driver.config();
-  const std::int64_t target = whole_steps_of(options.until, config.run.dt, "--until");
+  const std::int64_t target = whole_steps(options.until, config.run.dt, "--until");
   if (engine.step_count() >= target) {
     std::fprintf(stderr, "%s already reaches t = %g (asked for %g): nothing to do\n", options.out.c_str(),
                  engine.time(), options.until);
@@ -142,14 +142,16 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
                p.alpha, static_cast<long long>(r.k));
   char line[128];
   out << "z,dx,response\n";
-  for (const auto& layer : r.layers) {
-    std::snprintf(line, sizeof line, "%d,%.10g,%.10g\n", layer.layer, layer.dx, layer.dx / r.normalisation);
+  // alpha = 0 (or sigma(t) = 0 for sigma kinds) has no normalised response: left empty
+  auto row = [&](const std::string& z, double dx) {
+    char response[32] = "";
+    if (r.normalisation != 0) std::snprintf(response, sizeof response, "%.10g", dx / r.normalisation);
+    std::snprintf(line, sizeof line, "%s,%.10g,%s\n", z.c_str(), dx, response);
     out << line;
-  }
-  std::snprintf(line, sizeof line, "top,%.10g,%.10g\n", r.dX, r.dX / r.normalisation);
-  out << line;
-  std::snprintf(line, sizeof line, "dz_top,%.10g,%.10g\n", r.dZ, r.dZ / r.normalisation);
-  out << line;
+  };
+  for (const auto& layer : r.layers) row(std::to_string(layer.layer), layer.dx);
+  row("top", r.dX);
+  row("dz_top", r.dZ);
   return 0;
 }
 
@@ -172,7 +174,7 @@ int export_command(const ExportOptions& options) {
     throw InputError("--format '" + options.format + "': expected lammps-data");
   TrajectoryFile file(options.path);
   const Config& config = file.header().config;
-  const std::int64_t step = whole_steps_of(options.at, config.run.dt, "--at");
+  const std::int64_t step = whole_steps(options.at, config.run.dt, "--at");
   const auto steps = file.snapshot_steps();
   if (!std::binary_search(steps.begin(), steps.end(), step)) {
     std::ostringstream msg;

@@ -33,15 +33,6 @@ std::string join(const std::vector<std::string>& items) {
 
 }  // namespace
 
-std::int64_t whole_steps_of(double time, double dt, const std::string& what) {
-  const double steps = time / dt;
-  const auto rounded = std::llround(steps);
-  if (!std::isfinite(time) || std::fabs(steps - static_cast<double>(rounded)) > 1e-6 * std::max(1.0, std::fabs(steps)))
-    throw InputError(what + " = " + std::to_string(time) + " is not a whole number of steps of dt = " +
-                     std::to_string(dt));
-  return rounded;
-}
-
 TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options.path) {
   if (options.snapshot_every && !(*options.snapshot_every > 0)) throw InputError("--snapshot-every must be > 0");
   if (options.series_every && *options.series_every < 1) throw InputError("--series-every must be >= 1 step");

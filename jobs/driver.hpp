@@ -7,6 +7,7 @@
 #include <string>
 
 #include "engine/engine.hpp"
+#include "engine/steps.hpp"
 #include "engine/trajectory_file.hpp"
 
 namespace slipfork {
@@ -54,7 +55,5 @@ class TrajectoryDriver {
   bool resumed_ = false;
 };
 
-// Whole steps from a time; refuses a time that is not a multiple of dt.
-std::int64_t whole_steps_of(double time, double dt, const std::string& what);
 
 }  // namespace slipfork

@@ -164,7 +164,7 @@ class Master {
     const double dt = job.scene ? job.scene->run.dt
                                 : (exists(job.trajectory) ? TrajectoryFile(job.trajectory).header().config.run.dt
                                                           : load_config("", {}).run.dt);
-    whole_steps_of(job.tau, dt, job.origin + ": key 'pulses.tau'");
+    whole_steps(job.tau, dt, job.origin + ": key 'pulses.tau'");
     driver_.emplace(DriverOptions{job.trajectory, job.scene, job.snapshot_every, job.series_every});
     dt_ = driver_->config().run.dt;
     target_ = std::max<std::int64_t>(driver_->engine().step_count(), std::llround(job.until / dt_));

@@ -4,19 +4,12 @@
 #include <sstream>
 
 #include "engine/engine.hpp"
+#include "engine/steps.hpp"
 
 namespace slipfork {
 
 ForkPoint fork_at(const TrajectoryFile& file, double t) {
-  const double dt = file.header().config.run.dt;
-  const double steps = t / dt;
-  const auto step = std::llround(steps);
-  if (!std::isfinite(t) || std::fabs(steps - static_cast<double>(step)) > 1e-6 * std::max(1.0, std::fabs(steps))) {
-    std::ostringstream msg;
-    msg << "--at " << t << " is not a whole number of steps of dt = " << dt;
-    throw InputError(msg.str());
-  }
-  return fork_at_step(file, step);
+  return fork_at_step(file, whole_steps(t, file.header().config.run.dt, "--at"));
 }
 
 ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step) {

@@ -4,23 +4,9 @@
 #include <sstream>
 
 #include "analysis/correlation.hpp"
+#include "engine/steps.hpp"
 
 namespace slipfork {
-namespace {
-
-std::int64_t whole_steps(double duration, double dt, const char* what) {
-  const double steps = duration / dt;
-  const auto n = std::llround(steps);
-  if (!(duration > 0) || std::fabs(steps - static_cast<double>(n)) > 1e-6 * std::max(1.0, steps)) {
-    std::ostringstream msg;
-    msg << what << " = " << duration << " is not a positive whole number of steps of dt = " << dt;
-    throw InputError(msg.str());
-  }
-  return n;
-}
-
-}  // namespace
-
 Engine replica_engine(const ForkPoint& fork, std::int64_t k) {
   Config config = fork.config;
   config.run.dt = fork.config.run.dt / static_cast<double>(k);

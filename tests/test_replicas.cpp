@@ -456,14 +456,11 @@ TEST_CASE("slipfork relax prints lag,C from lag 0 with C = 1, lags every * dt ap
   }
 }
 
-TEST_CASE("KNOWN BUG: a fork time off the step grid is refused late in a long trajectory too", "[replica][!shouldfail]") {
-  // fork_at accepts |t / dt - n| up to 1e-6 n steps: past n = 5e5 (t = 2500
-  // at dt = 5e-3) that is half a step or more, so any time is rounded to a
-  // step and never refused. A file whose one snapshot stands at step
-  // 2,000,000 (t = 10000; the state of step 0 relabelled, it is only
-  // restored) shows it: t = 10000.001 is 0.2 steps off the grid and is
-  // taken as t = 10000. [!shouldfail] until fork_at is fixed (see the
-  // report); then drop the tag.
+TEST_CASE("a fork time off the step grid is refused late in a long trajectory too", "[replica]") {
+  // The tolerance is absolute in steps: a relative 1e-6 would allow half a
+  // step past n = 5e5 (t = 2500 at dt = 5e-3). A file whose one snapshot
+  // stands at step 2,000,000 (t = 10000; the state of step 0 relabelled, it
+  // is only restored): t = 10000.001 is 0.2 steps off the grid.
   const TrajectoryFile source(replica_trajectory().path);
   DynamicState state = source.snapshot(0);
   state.step = 2000000;
