@@ -12,6 +12,8 @@
 // LAMMPS run from FILE must then give the same plate to rounding.
 // Output: one `name value` pair per line, machine-readable; the line
 // `lammps_vars ...` holds the -var arguments for bench/lammps/fault_read.in.
+#include <CLI/CLI.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -34,14 +36,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-[[noreturn]] void usage(const char* why) {
-  std::fprintf(stderr,
-               "bench_engine: %s\nusage: bench_engine [--t0 T] [--steps W] [--repeat R] [--data FILE] [--set KEY=VALUE]...\n"
-               "                    [--lockstep-data FILE] [--lockstep-steps N]\n",
-               why);
-  std::exit(2);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -52,28 +46,19 @@ int main(int argc, char** argv) {
   std::string lockstep_path;
   long long lockstep_steps = 500;
   int repeat = 1;
-  for (int a = 1; a < argc; ++a) {
-    const std::string arg = argv[a];
-    auto value = [&]() -> std::string {
-      if (a + 1 >= argc) usage(("missing value after " + arg).c_str());
-      return argv[++a];
-    };
-    try {
-      if (arg == "--t0") t0 = std::stod(value());
-      else if (arg == "--steps") window = std::stoll(value());
-      else if (arg == "--data") data_path = value();
-      else if (arg == "--set") overrides.push_back(value());
-      else if (arg == "--repeat") repeat = std::stoi(value());
-      else if (arg == "--lockstep-data") lockstep_path = value();
-      else if (arg == "--lockstep-steps") lockstep_steps = std::stoll(value());
-      else if (arg.rfind("--set=", 0) == 0) overrides.push_back(arg.substr(6));
-      else usage(("unknown argument " + arg).c_str());
-    } catch (const std::logic_error&) {
-      usage(("bad number for " + arg).c_str());
-    }
+  CLI::App app{"bench_engine: steps/s of the driven scene, to compare with LAMMPS on the same configuration"};
+  app.add_option("--t0", t0, "start of the timed window");
+  app.add_option("--steps", window, "steps in the window");
+  app.add_option("--data", data_path, "LAMMPS data file of the state at t0");
+  app.add_option("--set", overrides, "configuration override KEY=VALUE");
+  app.add_option("--repeat", repeat, "timed repeats (fastest counts)");
+  app.add_option("--lockstep-data", lockstep_path, "data file of the lockstep check (state at rest)");
+  app.add_option("--lockstep-steps", lockstep_steps, "steps of the lockstep check");
+  CLI11_PARSE(app, argc, argv);
+  if (window <= 0 || repeat <= 0 || t0 < 0 || lockstep_steps < 0) {
+    std::fprintf(stderr, "bench_engine: --steps and --repeat must be positive, --t0 and --lockstep-steps non-negative\n");
+    return 2;
   }
-  if (window <= 0 || repeat <= 0 || t0 < 0 || lockstep_steps < 0)
-    usage("--steps and --repeat must be positive, --t0 and --lockstep-steps non-negative");
 
   try {
     const slipfork::Config config = slipfork::load_config("", overrides);

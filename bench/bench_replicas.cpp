@@ -25,6 +25,8 @@
 //                       [--frequencies F] [--n-min N] [--n-max N] [--cache-repeat R] [--no-uncached]
 //                       [--set KEY=VALUE]...
 // Output: one `name value...` line per figure; the last line reproduces them.
+#include <CLI/CLI.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -51,39 +53,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-[[noreturn]] void usage(const char* why) {
-  std::fprintf(stderr,
-               "bench_replicas: %s\n"
-               "usage: bench_replicas [--t0 T] [--tau TAU] [--pulses N] [--alpha A] [--every S]\n"
-               "                      [--series-every S] [--corr-every S] [--repeat R]\n"
-               "                      [--frequencies F] [--n-min N] [--n-max N] [--cache-repeat R] [--no-uncached]\n"
-               "                      [--set KEY=VALUE]...\n",
-               why);
-  std::exit(2);
-}
-
-// The layer profiles of run_replica (replica/replica.cpp), on the engine's state.
-std::map<int, slipfork::LayerMean> layer_profiles(const slipfork::Engine& engine) {
-  const slipfork::Particles& g = engine.particles();
-  const double lx = engine.config().box.lx;
-  std::vector<double> heights(g.n_grains), x_unwrapped(g.n_grains);
-  for (int i = 0; i < g.n_grains; ++i) {
-    heights[i] = g.z[i] - engine.bottom_height();
-    x_unwrapped[i] = g.x[i] + lx * g.image_x[i];
-  }
-  return slipfork::layer_means(heights, x_unwrapped);
-}
-
-// A perturbation's forcing as run_replica installs it.
-void install_forcing(slipfork::Engine& engine, const slipfork::ForkPoint& fork, const slipfork::Perturbation& p) {
-  const std::int64_t first = engine.step_count();
-  const double dt = engine.dt();
-  const double p0 = fork.config.load.p0, sigma = fork.sigma, area = fork.config.box.lx * fork.config.box.ly;
-  engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
-    slipfork::pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
-  });
-}
-
 bool same_end(const slipfork::ReplicaEnd& a, double X, double Z) { return a.plate_X == X && a.plate_Z == Z; }
 
 bool same_response(const slipfork::Response& a, const slipfork::Response& b) {
@@ -108,37 +77,28 @@ int main(int argc, char** argv) {
   double n_min = 1.0, n_max = 1000.0;
   bool uncached = true;
   std::vector<std::string> overrides;
-  for (int a = 1; a < argc; ++a) {
-    const std::string arg = argv[a];
-    auto value = [&]() -> std::string {
-      if (a + 1 >= argc) usage(("missing value after " + arg).c_str());
-      return argv[++a];
-    };
-    try {
-      if (arg == "--t0") t0 = std::stod(value());
-      else if (arg == "--tau") tau = std::stod(value());
-      else if (arg == "--pulses") pulses = std::stod(value());
-      else if (arg == "--alpha") alpha = std::stod(value());
-      else if (arg == "--every") every = std::stoll(value());
-      else if (arg == "--series-every") series_every = std::stoll(value());
-      else if (arg == "--corr-every") corr_every = std::stoll(value());
-      else if (arg == "--repeat") repeat = std::stoi(value());
-      else if (arg == "--cache-repeat") cache_repeat = std::stoi(value());
-      else if (arg == "--frequencies") frequencies = std::stoi(value());
-      else if (arg == "--n-min") n_min = std::stod(value());
-      else if (arg == "--n-max") n_max = std::stod(value());
-      else if (arg == "--no-uncached") uncached = false;
-      else if (arg == "--set") overrides.push_back(value());
-      else if (arg.rfind("--set=", 0) == 0) overrides.push_back(arg.substr(6));
-      else usage(("unknown argument " + arg).c_str());
-    } catch (const std::logic_error&) {
-      usage(("bad number for " + arg).c_str());
-    }
-  }
+  CLI::App app{"bench_replicas: replica steps/s beside a driven step, skipped work, the reference cache"};
+  app.add_option("--t0", t0, "fork time");
+  app.add_option("--tau", tau, "replica duration");
+  app.add_option("--pulses", pulses, "pulses of the perturbed replica");
+  app.add_option("--alpha", alpha, "amplitude");
+  app.add_option("--every", every, "steps between relaxation correlation points");
+  app.add_option("--series-every", series_every, "steps between series rows of the skipped-work variant");
+  app.add_option("--corr-every", corr_every, "steps between correlation points of the skipped-work variant");
+  app.add_option("--repeat", repeat, "timed repeats (fastest counts)");
+  app.add_option("--cache-repeat", cache_repeat, "repeats of the cache sweep");
+  app.add_option("--frequencies", frequencies, "frequencies of the cache sweep");
+  app.add_option("--n-min", n_min, "fewest pulses of the cache sweep");
+  app.add_option("--n-max", n_max, "most pulses of the cache sweep");
+  app.add_flag("!--no-uncached", uncached, "skip the fresh-cache comparison");
+  app.add_option("--set", overrides, "configuration override KEY=VALUE");
+  CLI11_PARSE(app, argc, argv);
   if (!(t0 >= 0) || !(tau > 0) || !(pulses > 0) || !(alpha > 0) || every < 1 || series_every < 1 || corr_every < 1 ||
-      repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min))
-    usage("need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, --repeat, "
-          "--frequencies, --n-min > 0; --n-max >= --n-min");
+      repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min)) {
+    std::fprintf(stderr, "bench_replicas: need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, "
+                         "--repeat, --frequencies, --n-min > 0; --n-max >= --n-min\n");
+    return 2;
+  }
 
   try {
     const auto run_clock = Clock::now();
@@ -256,7 +216,7 @@ int main(int argc, char** argv) {
             extra += since(c);
           }
         }
-        const auto layers = layer_profiles(e);
+        const auto layers = slipfork::layer_profile(e);
         const double s = since(clock);
         t_series_variant = std::min(t_series_variant, s);
         t_series_extra = std::min(t_series_extra, extra);
@@ -268,7 +228,7 @@ int main(int argc, char** argv) {
         double extra = 0;
         clock = Clock::now();
         slipfork::Engine e = slipfork::replica_engine(fork, pert_k);
-        install_forcing(e, fork, pert);
+        slipfork::install_pulse(e, fork, pert);
         const std::int64_t psteps = steps * pert_k;
         const slipfork::Particles& g = e.particles();
         slipfork::VelocityCorrelation corr;
@@ -286,7 +246,7 @@ int main(int argc, char** argv) {
             extra += since(c);
           }
         }
-        const auto layers = layer_profiles(e);
+        const auto layers = slipfork::layer_profile(e);
         const double s = since(clock);
         t_corr_variant = std::min(t_corr_variant, s);
         t_corr_extra = std::min(t_corr_extra, extra);
@@ -341,7 +301,7 @@ int main(int argc, char** argv) {
       std::size_t layers = 0;
       for (int c = 0; c < calls; ++c) {
         clock = Clock::now();
-        const auto profile = layer_profiles(e);
+        const auto profile = slipfork::layer_profile(e);
         const double s = since(clock);
         layers = profile.size();
         best = std::min(best, s);

@@ -18,28 +18,33 @@ Engine replica_engine(const ForkPoint& fork, std::int64_t k) {
   return engine;
 }
 
-ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const Perturbation* perturbation) {
-  Engine engine = replica_engine(fork, k);
+void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& perturbation) {
+  const Perturbation p = perturbation;
+  const std::int64_t first = engine.step_count();
   const double dt = engine.dt();
-  const std::int64_t steps = whole_steps(tau, dt, "--tau");
-  if (perturbation && perturbation->alpha != 0.0) {
-    const Perturbation p = *perturbation;
-    const std::int64_t first = engine.step_count();
-    const double p0 = fork.config.load.p0, sigma = fork.sigma, area = fork.config.box.lx * fork.config.box.ly;
-    engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
-      pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
-    });
-  }
-  engine.run_steps(steps);
+  const double p0 = fork.config.load.p0, sigma = fork.sigma, area = fork.config.box.lx * fork.config.box.ly;
+  engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
+    pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
+  });
+}
 
+std::map<int, LayerMean> layer_profile(const Engine& engine) {
   const Particles& g = engine.particles();
-  const double lx = fork.config.box.lx;
+  const double lx = engine.config().box.lx;
   std::vector<double> heights(g.n_grains), x_unwrapped(g.n_grains);
   for (int i = 0; i < g.n_grains; ++i) {
     heights[i] = g.z[i] - engine.bottom_height();
     x_unwrapped[i] = g.x[i] + lx * g.image_x[i];
   }
-  return {layer_means(heights, x_unwrapped), engine.plate().X, engine.plate().Z, steps};
+  return layer_means(heights, x_unwrapped);
+}
+
+ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const Perturbation* perturbation) {
+  Engine engine = replica_engine(fork, k);
+  const std::int64_t steps = whole_steps(tau, engine.dt(), "--tau");
+  if (perturbation && perturbation->alpha != 0.0) install_pulse(engine, fork, *perturbation);
+  engine.run_steps(steps);
+  return {layer_profile(engine), engine.plate().X, engine.plate().Z, steps};
 }
 
 const ReplicaEnd& ReferenceCache::get(const ForkPoint& fork, std::int64_t k, double tau) {

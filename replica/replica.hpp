@@ -17,6 +17,12 @@ namespace slipfork {
 // X_a(t). Time stays step x dt: the step count is scaled by k.
 Engine replica_engine(const ForkPoint& fork, std::int64_t k);
 
+// Installs the perturbation's forcing on a replica engine, from its current step.
+void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& perturbation);
+// The layer profile of an engine's grains: heights above the bottom plate,
+// x unwrapped across the periodic boundary.
+std::map<int, LayerMean> layer_profile(const Engine& engine);
+
 // What the response of a perturbed or reference replica needs at t + tau,
 // and nothing more: layer profiles and the top plate.
 struct ReplicaEnd {
