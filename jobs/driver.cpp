@@ -33,7 +33,7 @@ std::string join(const std::vector<std::string>& items) {
 
 }  // namespace
 
-TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options.path) {
+TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options.path), lock_(options.path) {
   if (options.snapshot_every && !(*options.snapshot_every > 0)) throw InputError("--snapshot-every must be > 0");
   if (options.series_every && *options.series_every < 1) throw InputError("--series-every must be >= 1 step");
   struct stat st {};

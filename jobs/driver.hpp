@@ -9,6 +9,7 @@
 #include "engine/engine.hpp"
 #include "engine/steps.hpp"
 #include "engine/trajectory_file.hpp"
+#include "jobs/file_lock.hpp"
 
 namespace slipfork {
 
@@ -48,6 +49,7 @@ class TrajectoryDriver {
 
  private:
   std::string path_;
+  FileLock lock_;
   Config config_;
   std::optional<Engine> engine_;
   Series history_, rows_;

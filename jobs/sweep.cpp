@@ -15,6 +15,7 @@
 #include "analysis/advance_time.hpp"
 #include "analysis/slips.hpp"
 #include "jobs/driver.hpp"
+#include "jobs/file_lock.hpp"
 #include "jobs/progress.hpp"
 #include "replica/fork.hpp"
 #include "replica/replica.hpp"
@@ -143,7 +144,7 @@ bool exists(const std::string& path) {
 
 class Master {
  public:
-  Master(const SweepJob& job, int ranks) : job_(job), ranks_(ranks) {
+  Master(const SweepJob& job, int ranks) : job_(job), ranks_(ranks), lock_(job.results) {
     // Refuse a conflicting job before anything is touched.
     if (exists(job.results)) {
       const ResultsContent stored = read_results(job.results);
@@ -349,6 +350,7 @@ class Master {
 
   const SweepJob& job_;
   int ranks_;
+  FileLock lock_;
   std::optional<TrajectoryDriver> driver_;
   std::optional<SlipDetector> detector_;
   double dt_ = 0;

@@ -7,6 +7,9 @@
 #include <fstream>
 #include <sstream>
 
+#include <signal.h>
+#include <unistd.h>
+
 #include "engine/prepare.hpp"
 #include "engine/trajectory_file.hpp"
 #include "scenes.hpp"
@@ -156,5 +159,27 @@ TEST_CASE("an overlap above the guard stops the run with exit 3, the last snapsh
   CHECK(err.find("overlap") != std::string::npos);
   CHECK(err.find("last good snapshot, step 0") != std::string::npos);
   CHECK(read_all(traj) == before);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a second writer of the same trajectory is refused while the first runs", "[cli]") {
+  const fs::path dir = scratch_dir("cli_lock");
+  const std::string traj = (dir / "t.h5").string();
+  // The first run holds traj.h5.lock for its whole life (a few seconds).
+  const std::string first = std::string(SLIPFORK_BINARY) + " run " + kScene + "--until 400 --out " + traj +
+                            " >/dev/null 2>&1 & echo $! > " + (dir / "pid").string();
+  REQUIRE(std::system(first.c_str()) == 0);
+  // wait until the first run has made its file, then try a second writer
+  for (int k = 0; k < 200 && !fs::exists(traj); ++k) ::usleep(20000);
+  REQUIRE(fs::exists(traj));
+  std::string err;
+  const int code = run_slipfork("run --until 400 --out " + traj, &err);
+  std::ifstream pid_file(dir / "pid");
+  long pid = 0;
+  pid_file >> pid;
+  ::kill(static_cast<pid_t>(pid), SIGKILL);
+  INFO(err);
+  CHECK(code == 2);
+  CHECK(err.find("being written by another slipfork process") != std::string::npos);
   fs::remove_all(dir);
 }
