@@ -104,13 +104,14 @@ void check_status(const fs::path& dir, const ResultsContent& c, const SweepJob& 
 
 }  // namespace
 
-TEST_CASE("a sweep gives the same table, curves and results with 1, 2 and 3 processes", "[sweep]") {
+TEST_CASE("a sweep gives the same table, curves and results with 1, 2, 3 and 4 processes", "[sweep]") {
   const auto start = std::chrono::steady_clock::now();
   const JobSpec job;
   const Finished p1 = complete_sweep(job, 0, "sweep_p1");
   const Finished p3 = complete_sweep(job, 3, "sweep_p3");
   const Finished p2 = complete_sweep(job, 2, "sweep_p2");
-  WARN("1, 3 and 2 processes: " << seconds_since(start) << " s");
+  const Finished p4 = complete_sweep(job, 4, "sweep_p4");
+  WARN("1, 3, 2 and 4 processes: " << seconds_since(start) << " s");
 
   const auto lines = lines_of(p1.table);
   REQUIRE(lines.size() > 1);
@@ -125,6 +126,8 @@ TEST_CASE("a sweep gives the same table, curves and results with 1, 2 and 3 proc
   CHECK(p3.curves == p1.curves);
   CHECK(p2.table == p1.table);
   CHECK(p2.curves == p1.curves);
+  CHECK(p4.table == p1.table);
+  CHECK(p4.curves == p1.curves);
 
   // the same replicas, bit for bit, each once, and all of them
   const SweepJob parsed = parse_job(p1.content.job_text, "job");
@@ -133,6 +136,7 @@ TEST_CASE("a sweep gives the same table, curves and results with 1, 2 and 3 proc
   CHECK(p1.content.failed.empty());
   check_same_rows(p1.content, p3.content);
   check_same_rows(p1.content, p2.content);
+  check_same_rows(p1.content, p4.content);
   CHECK(p3.content.failed.empty());
 }
 
