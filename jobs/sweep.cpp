@@ -488,7 +488,13 @@ int sweep_command(const std::string& job_path, std::ostream& out) {
         throw;
       }
       MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);
-      code = master->run();
+      try {
+        code = master->run();
+      } catch (const std::exception& e) {
+        // the workers wait for tasks: only an abort ends them now
+        std::fprintf(stderr, "slipfork: %s\n", e.what());
+        MPI_Abort(MPI_COMM_WORLD, dynamic_cast<const InputError*>(&e) ? 2 : 3);
+      }
       if (code == 0) write_advance_table(read_results(job.results), job.beta, out);
     } else {
       int ok = 0;
