@@ -22,6 +22,8 @@ find_package(MPI REQUIRED COMPONENTS CXX)
 find_package(CLI11 REQUIRED)
 find_package(Catch2 2 REQUIRED)
 find_package(tomlplusplus REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 
 # The library: everything but the command line, so tests link the same code.
 add_library(slipfork_core STATIC
@@ -38,6 +40,8 @@ add_library(slipfork_core STATIC
   analysis/advance_time.cpp
   analysis/layers.cpp
   analysis/correlation.cpp
+  analysis/spectrum.cpp
+  analysis/resonance.cpp
   replica/perturbation.cpp
   replica/fork.cpp
   replica/replica.cpp
@@ -46,10 +50,13 @@ add_library(slipfork_core STATIC
   jobs/job.cpp
   jobs/results_file.cpp
   jobs/sweep.cpp
+  jobs/reduce.cpp
+  jobs/selection.cpp
   jobs/progress.cpp
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
-target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen MPI::MPI_CXX)
+target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen MPI::MPI_CXX
+  PkgConfig::FFTW3)
 target_compile_definitions(slipfork_core PUBLIC SLIPFORK_VERSION="${PROJECT_VERSION}")
 
 add_executable(slipfork jobs/main.cpp)

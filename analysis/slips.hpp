@@ -18,6 +18,8 @@ class SlipDetector {
   explicit SlipDetector(double threshold) : threshold_(threshold) {}
   // Returns the slip that this sample ends, if any.
   std::optional<Slip> feed(double t, double vx, double x);
+  // The start of the slip under way, if one is.
+  std::optional<double> slipping_since() const { return slipping_ ? std::optional<double>(t_start_) : std::nullopt; }
 
  private:
   double threshold_;
