@@ -137,7 +137,7 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   const Reader r(root, origin);
   for (const auto& [k, v] : root) {
     const std::string name(k.str());
-    if (!std::set<std::string>{"trajectory", "scene", "slips", "forks", "pulses", "reduce", "output"}.count(name))
+    if (!std::set<std::string>{"trajectory", "scene", "slips", "forks", "pulses", "relax", "reduce", "output"}.count(name))
       throw InputError(origin + ": unknown section [" + name + "] (see README, Sweep jobs)");
   }
   SweepJob job;
@@ -165,30 +165,75 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   }
 
   if (const toml::table* slips = r.section("slips", false)) {
-    r.only(*slips, "slips", {"min_size", "count", "times"});
+    r.only(*slips, "slips", {"min_size", "max_size", "stop_size", "count", "times"});
     job.min_size = r.number(*slips, "slips", "min_size", 0.0);
     require(job.min_size >= 0, r, "slips.min_size", "must be >= 0");
+    if (slips->get("max_size")) {
+      job.max_size = r.number(*slips, "slips", "max_size", std::nullopt);
+      require(*job.max_size >= job.min_size, r, "slips.max_size", "must be >= slips.min_size");
+    }
+    if (slips->get("stop_size")) {
+      job.stop_size = r.number(*slips, "slips", "stop_size", std::nullopt);
+      require(*job.stop_size > 0, r, "slips.stop_size", "must be > 0");
+    }
     job.count = r.integer(*slips, "slips", "count", 0);
     require(job.count >= 0, r, "slips.count", "must be >= 0");
     job.times = r.numbers(*slips, "slips", "times");
   }
 
   const toml::table& forks = *r.section("forks", true);
-  r.only(forks, "forks", {"offsets", "window", "spacing"});
+  r.only(forks, "forks", {"offsets", "window", "spacing", "from", "previous_min_size", "after"});
   job.offsets = r.numbers(forks, "forks", "offsets");
-  if (forks.get("window") || forks.get("spacing")) {
+  if (const toml::node* from = forks.get("from")) {
+    require(job.offsets.empty(), r, "forks.from", "and forks.offsets exclude each other");
+    if (from->is_string() && *from->value_exact<std::string>() == "previous_slip") {
+      job.window_start = SweepJob::WindowStart::PreviousSlip;
+    } else if (from->is_number()) {
+      job.window_start = SweepJob::WindowStart::Time;
+      job.start_time = r.number(forks, "forks", "from", std::nullopt);
+      require(job.start_time >= 0, r, "forks.from", "must be >= 0");
+    } else {
+      r.fail("forks.from", "must be \"previous_slip\" or a time");
+    }
+    job.spacing = r.number(forks, "forks", "spacing", std::nullopt);
+    require(job.spacing > 0, r, "forks.spacing", "must be > 0");
+    if (forks.get("window")) {
+      job.window = r.number(forks, "forks", "window", std::nullopt);
+      require(*job.window >= job.spacing, r, "forks.window", "must be >= forks.spacing");
+    }
+  } else if (forks.get("window") || forks.get("spacing")) {
     require(job.offsets.empty(), r, "forks.window", "and forks.offsets exclude each other");
     const double window = r.number(forks, "forks", "window", std::nullopt);
-    const double spacing = r.number(forks, "forks", "spacing", std::nullopt);
+    job.spacing = r.number(forks, "forks", "spacing", std::nullopt);
     require(window > 0, r, "forks.window", "must be > 0");
-    require(spacing > 0 && spacing <= window, r, "forks.spacing", "must be > 0 and <= forks.window");
-    const auto n = static_cast<std::int64_t>(std::floor(window / spacing + 1e-9));
-    for (std::int64_t k = n; k >= 1; --k) job.offsets.push_back(static_cast<double>(k) * spacing);
+    require(job.spacing > 0 && job.spacing <= window, r, "forks.spacing", "must be > 0 and <= forks.window");
+    job.window = window;
+    const auto n = static_cast<std::int64_t>(std::floor(window / job.spacing + 1e-9));
+    for (std::int64_t k = n; k >= 1; --k) job.offsets.push_back(static_cast<double>(k) * job.spacing);
   }
-  require(!job.offsets.empty(), r, "forks.offsets", "is missing (give offsets, or window and spacing)");
+  require(!job.offsets.empty() || job.window_start != SweepJob::WindowStart::Offsets, r, "forks.offsets",
+          "is missing (give offsets, window and spacing, or from and spacing)");
   for (const double o : job.offsets) require(o > 0, r, "forks.offsets", "must all be > 0 (times before the slip)");
+  job.previous_min_size = r.number(forks, "forks", "previous_min_size", 0.0);
+  require(job.previous_min_size >= 0, r, "forks.previous_min_size", "must be >= 0");
+  require(!forks.get("previous_min_size") || job.window_start == SweepJob::WindowStart::PreviousSlip, r,
+          "forks.previous_min_size", "needs forks.from = \"previous_slip\"");
+  job.after = r.number(forks, "forks", "after", 0.0);
+  require(job.after >= 0, r, "forks.after", "must be >= 0");
+  require(job.after == 0 || job.spacing > 0, r, "forks.after", "needs forks.spacing");
 
-  const toml::table& pulses = *r.section("pulses", true);
+  if (const toml::table* relax = r.section("relax", false)) {
+    r.only(*relax, "relax", {"window", "every"});
+    job.relax.emplace();
+    job.relax->window = r.number(*relax, "relax", "window", 20.0);
+    require(job.relax->window > 0, r, "relax.window", "must be > 0");
+    job.relax->every = r.integer(*relax, "relax", "every", 10);
+    require(job.relax->every >= 1, r, "relax.every", "must be >= 1 (steps)");
+  }
+
+  const toml::table* pulses_section = r.section("pulses", !job.relax);
+  if (pulses_section) {
+  const toml::table& pulses = *pulses_section;
   r.only(pulses, "pulses", {"omega", "pulses", "kinds", "shapes", "alpha", "tau"});
   job.tau = r.number(pulses, "pulses", "tau", 10.0);
   require(job.tau > 0, r, "pulses.tau", "must be > 0");
@@ -233,11 +278,15 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   for (const double a : job.alphas) require(a >= 0, r, "pulses.alpha", "must all be >= 0");
   require(!job.kinds.empty(), r, "pulses.kinds", "must not be empty");
   require(!job.shapes.empty(), r, "pulses.shapes", "must not be empty");
+  }
 
   if (const toml::table* reduce = r.section("reduce", false)) {
-    r.only(*reduce, "reduce", {"beta"});
+    r.only(*reduce, "reduce", {"beta", "rule"});
     job.beta = r.number(*reduce, "reduce", "beta", 0.2);
     require(job.beta > 0 && job.beta <= 1, r, "reduce.beta", "must be in (0, 1]");
+    const std::string rule = r.string(*reduce, "reduce", "rule", std::string("first"));
+    require(rule == "first" || rule == "stay", r, "reduce.rule", "must be \"first\" or \"stay\"");
+    job.rule = parse_rule(rule);
   }
 
   const toml::table& output = *r.section("output", true);
@@ -258,6 +307,38 @@ SweepJob load_job(const std::string& path) {
 }
 
 SweepJob demo_job() { return parse_job(kDemoJob, "built-in demo"); }
+const char* demo_job_text() { return kDemoJob; }
+
+double fork_window_start(const SweepJob& job, double t_s, double previous_slip_end) {
+  double start = NAN;
+  if (job.window_start == SweepJob::WindowStart::PreviousSlip) start = previous_slip_end;
+  else if (job.window_start == SweepJob::WindowStart::Time) start = job.start_time;
+  else return start;
+  return job.window ? std::max(start, t_s - *job.window) : start;
+}
+
+std::vector<std::int64_t> fork_steps(const SweepJob& job, double t_s, double window_start, double dt) {
+  std::vector<double> times;
+  for (const double o : job.offsets) times.push_back(t_s - o);
+  if (job.window_start != SweepJob::WindowStart::Offsets)
+    // 1e-9 spacings of slack: a window start on the grid is inside it
+    for (std::int64_t k = 1; t_s - static_cast<double>(k) * job.spacing >= window_start - 1e-9 * job.spacing; ++k)
+      times.push_back(t_s - static_cast<double>(k) * job.spacing);
+  if (job.after > 0)
+    for (std::int64_t k = 0; static_cast<double>(k) * job.spacing <= job.after * (1 + 1e-12); ++k)
+      times.push_back(t_s + static_cast<double>(k) * job.spacing);
+  const std::int64_t last = std::llround(job.until / dt);
+  std::set<std::int64_t> steps;
+  for (const double t : times) {
+    const std::int64_t step = std::llround(t / dt);
+    if (step >= 0 && step <= last) steps.insert(step);
+  }
+  return {steps.begin(), steps.end()};
+}
+
+std::size_t replicas_per_fork(const SweepJob& job) {
+  return job.kinds.size() * job.shapes.size() * job.alphas.size() * job.omegas.size() + (job.relax ? 1 : 0);
+}
 
 std::vector<std::string> conflicting_keys(const SweepJob& stored, const SweepJob& given) {
   std::vector<std::string> out;

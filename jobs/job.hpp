@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "analysis/advance_time.hpp"
 #include "engine/config.hpp"
 #include "replica/perturbation.hpp"
 
@@ -24,18 +25,34 @@ struct SweepJob {
   std::optional<Config> scene;
   // [slips]
   double min_size = 0;
+  std::optional<double> max_size;   // select slips of at most this size
+  std::optional<double> stop_size;  // stop driving after the first slip of at least this size
   std::int64_t count = 0;     // stop after this many selected slips (0: all up to `until`)
-  std::vector<double> times;  // explicit slip start times (each within 0.5 of a slip's t_s)
-  // [forks]: fork times t_s - offset
+  std::vector<double> times;  // explicit slip start times: the nearest slip within 0.5 of each
+  // [forks]: fork times t_s - offset, or every `spacing` over a window that
+  // starts at the previous slip (or at a given time) and ends before t_s
   std::vector<double> offsets;
-  // [pulses]
+  enum class WindowStart { Offsets, PreviousSlip, Time } window_start = WindowStart::Offsets;
+  double start_time = 0;              // forks.from = T
+  std::optional<double> window;       // forks.window: caps a `from` window
+  double spacing = 0;                 // forks.spacing (0 with explicit offsets)
+  double previous_min_size = 0;       // the slips that bound a "previous_slip" window
+  double after = 0;                   // forks also at t_s, t_s + spacing, ..., t_s + after
+  // [pulses] (absent: no perturbed replicas; then [relax] is required)
   std::vector<double> omegas;
   std::vector<PulseKind> kinds;
   std::vector<PulseShape> shapes;
   std::vector<double> alphas;
   double tau = 10;
+  // [relax]: one relaxation replica per fork time
+  struct Relax {
+    double window = 20;
+    std::int64_t every = 10;
+  };
+  std::optional<Relax> relax;
   // [reduce]
   double beta = 0.2;
+  AdvanceRule rule = AdvanceRule::First;
   // [output]
   std::string results;
 };
@@ -44,6 +61,22 @@ SweepJob load_job(const std::string& path);  // throws InputError naming the fil
 SweepJob parse_job(const std::string& text, const std::string& origin);
 // The built-in demo: scene `paper`, the first large slip, 10 frequencies, P+, alpha = 0.02.
 SweepJob demo_job();
+// The built-in demo's job file, word for word.
+const char* demo_job_text();
+
+// The fork steps of a selected slip starting at t_s: t_s - offset for each
+// offset, or t_s - spacing, t_s - 2 spacing, ... down to the window start
+// (`window_start`: the end of the previous slip, or forks.from, capped by
+// forks.window), then t_s, t_s + spacing, ... up to t_s + forks.after.
+// Steps below 0 or past trajectory.until are dropped; ascending, unique.
+std::vector<std::int64_t> fork_steps(const SweepJob& job, double t_s, double window_start, double dt);
+// Where the fork window of a slip at t_s starts, given the end of the slip
+// before it (of at least forks.previous_min_size; 0 when there is none).
+// NaN for explicit offsets.
+double fork_window_start(const SweepJob& job, double t_s, double previous_slip_end);
+// Replicas per fork time: perturbed ones (kinds x shapes x alphas x
+// frequencies) plus one relaxation replica when [relax] is given.
+std::size_t replicas_per_fork(const SweepJob& job);
 // Keys whose change would invalidate stored results (the scene, the
 // trajectory file, tau), with their differing values named.
 std::vector<std::string> conflicting_keys(const SweepJob& stored, const SweepJob& given);

@@ -7,6 +7,7 @@
 #include "engine/engine.hpp"
 #include "engine/trajectory_file.hpp"
 #include "jobs/commands.hpp"
+#include "jobs/reduce.hpp"
 #include "jobs/sweep.hpp"
 
 using namespace slipfork;
@@ -61,13 +62,28 @@ int main(int argc, char** argv) {
   auto* sweep_cmd = app.add_subcommand("sweep", "run (or continue) a sweep job under mpirun; the built-in demo without a job file");
   sweep_cmd->add_option("job", job_path, "job file (TOML)");
 
-  std::string results_path;
-  std::optional<double> table_beta;
-  bool table_curves = false;
+  TableOptions table;
   auto* table_cmd = app.add_subcommand("table", "advance times of a sweep: CSV slip,t_s,size,kind,shape,alpha,omega,dt_a,note");
-  table_cmd->add_option("results", results_path, "results file")->required();
-  table_cmd->add_option("--beta", table_beta, "threshold fraction of the slip size (default: the job's reduce.beta)");
-  table_cmd->add_flag("--curves", table_curves, "print the response curves: slip,kind,shape,alpha,omega,t,dx,response");
+  table_cmd->add_option("results", table.path, "results file")->required();
+  table_cmd->add_option("--beta", table.beta, "threshold fraction of the slip size (default: the job's reduce.beta)");
+  table_cmd->add_option("--rule", table.rule,
+                        "first: the earliest fork reaching the threshold (the paper's definition); stay: the earliest "
+                        "from which it stays above up to t_s (default: the job's reduce.rule, first)");
+  table_cmd->add_flag("--curves", table.curves, "print the response curves: slip,kind,shape,alpha,omega,t,dx,response");
+  table_cmd->add_flag("--profiles", table.profiles, "print the layer profiles: slip,kind,shape,alpha,omega,t,z,dx,response");
+
+  std::string resonance_path;
+  bool resonance_curve = false;
+  auto* resonance_cmd = app.add_subcommand(
+      "resonance", "the triggering frequency per slip, kind, shape and alpha: CSV slip,kind,shape,alpha,omega_tr,omega_tr_err,...");
+  resonance_cmd->add_option("results", resonance_path, "results file")->required();
+  resonance_cmd->add_flag("--curve", resonance_curve, "print the response averaged over forks: slip,kind,shape,alpha,omega,mean_response,sem,forks");
+
+  std::string spectra_path;
+  std::optional<double> spectra_omega;
+  auto* spectra_cmd = app.add_subcommand("spectra", "PSD of the relaxation replicas' velocity correlation: CSV slip,t,omega,psd");
+  spectra_cmd->add_option("results", spectra_path, "results file")->required();
+  spectra_cmd->add_option("--omega", spectra_omega, "the PSD at this angular frequency only, against t");
 
   std::string status_path;
   auto* status_cmd = app.add_subcommand("status", "where a sweep stands: done, pending and failed tasks");
@@ -84,7 +100,7 @@ int main(int argc, char** argv) {
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
-    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, sweep, table or status)\n";
+    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, sweep, table, resonance, spectra or status)\n";
     return kExitBadInput;
   }
   try {
@@ -102,7 +118,9 @@ int main(int argc, char** argv) {
     if (*export_cmd) return export_command(exp);
     if (*fork_cmd) return fork_command(fork, std::cout);
     if (*sweep_cmd) return sweep_command(job_path, std::cout);
-    if (*table_cmd) return table_command(results_path, table_beta, table_curves, std::cout);
+    if (*table_cmd) return table_command(table, std::cout);
+    if (*resonance_cmd) return resonance_command(resonance_path, resonance_curve, std::cout);
+    if (*spectra_cmd) return spectra_command(spectra_path, spectra_omega, std::cout);
     if (*status_cmd) return status_command(status_path, std::cout);
     if (*relax_cmd) return relax_command(relax, std::cout);
   } catch (const InputError& e) {

@@ -28,21 +28,115 @@ void for_each_column(R& r, Ints&& ints, Doubles&& doubles, Int32s&& int32s) {
   doubles("response", r.response);
 }
 
+// Columns of the relaxation replicas (version 2); lag and C are flattened
+// beside them, lag_count values per row.
+template <class R, class Ints, class Doubles>
+void for_each_relax_column(R& r, Ints&& ints, Doubles&& doubles) {
+  ints("slip", r.slip);
+  ints("fork_step", r.fork_step);
+  doubles("t", r.t);
+  doubles("window", r.window);
+  ints("every", r.every);
+}
+
+// Reads every column of a group walked by `walk` into rows of type R.
+template <class Row, class Walk>
+std::vector<Row> read_rows(hid_t group, Walk&& walk) {
+  std::vector<std::vector<std::int64_t>> ints;
+  std::vector<std::vector<double>> doubles;
+  std::vector<std::vector<std::int32_t>> int32s;
+  Row proto;
+  walk(
+      proto, [&](const char* n, std::int64_t&) { ints.push_back(h5::read_vector<std::int64_t>(group, n)); },
+      [&](const char* n, double&) { doubles.push_back(h5::read_vector<double>(group, n)); },
+      [&](const char* n, std::int32_t&) { int32s.push_back(h5::read_vector<std::int32_t>(group, n)); });
+  const std::size_t rows = ints[0].size();
+  std::vector<Row> out(rows);
+  for (std::size_t row = 0; row < rows; ++row) {
+    std::size_t a = 0, b = 0, d = 0;
+    walk(
+        out[row], [&](const char*, std::int64_t& v) { v = ints[a++].at(row); },
+        [&](const char*, double& v) { v = doubles[b++].at(row); }, [&](const char*, std::int32_t& v) { v = int32s[d++].at(row); });
+  }
+  return out;
+}
+
+// Creates the extendible columns of a group walked by `walk`.
+template <class Row, class Walk>
+void create_columns(hid_t group, Walk&& walk) {
+  Row proto;
+  walk(
+      proto, [&](const char* n, std::int64_t&) { h5::create_extendible<std::int64_t>(group, n); },
+      [&](const char* n, double&) { h5::create_extendible<double>(group, n); },
+      [&](const char* n, std::int32_t&) { h5::create_extendible<std::int32_t>(group, n); });
+}
+
+// Appends rows to the columns of a group walked by `walk`.
+template <class Row, class Walk>
+void append_rows(hid_t group, const std::vector<Row>& rows, Walk&& walk) {
+  if (rows.empty()) return;
+  std::vector<std::vector<std::int64_t>> ints;
+  std::vector<std::vector<double>> doubles;
+  std::vector<std::vector<std::int32_t>> int32s;
+  std::vector<const char*> int_names, double_names, int32_names;
+  Row proto;
+  walk(
+      proto, [&](const char* n, std::int64_t&) { int_names.push_back(n); ints.emplace_back(); },
+      [&](const char* n, double&) { double_names.push_back(n); doubles.emplace_back(); },
+      [&](const char* n, std::int32_t&) { int32_names.push_back(n); int32s.emplace_back(); });
+  for (Row r : rows) {
+    std::size_t a = 0, b = 0, d = 0;
+    walk(
+        r, [&](const char*, std::int64_t& v) { ints[a++].push_back(v); }, [&](const char*, double& v) { doubles[b++].push_back(v); },
+        [&](const char*, std::int32_t& v) { int32s[d++].push_back(v); });
+  }
+  for (std::size_t k = 0; k < ints.size(); ++k) h5::append_vector(group, int_names[k], ints[k]);
+  for (std::size_t k = 0; k < doubles.size(); ++k) h5::append_vector(group, double_names[k], doubles[k]);
+  for (std::size_t k = 0; k < int32s.size(); ++k) h5::append_vector(group, int32_names[k], int32s[k]);
+}
+
+auto result_columns = [](auto& r, auto&& ints, auto&& doubles, auto&& int32s) { for_each_column(r, ints, doubles, int32s); };
+auto relax_columns = [](auto& r, auto&& ints, auto&& doubles, auto&&) { for_each_relax_column(r, ints, doubles); };
+
+// The parts version 2 added, created empty (a new file) or for the rows a
+// version-1 file already holds (no layers, norm from dx / response).
+void create_version_2_parts(hid_t file) {
+  Handle results = h5::open_group(file, "results");
+  const auto dx = h5::read_vector<double>(results, "dx_top");
+  const auto response = h5::read_vector<double>(results, "response");
+  std::vector<double> norm(dx.size());
+  for (std::size_t k = 0; k < dx.size(); ++k) norm[k] = dx[k] / response[k];
+  h5::create_extendible<double>(results, "norm");
+  h5::append_vector(results, "norm", norm);
+  h5::create_extendible<std::int64_t>(results, "layer_count");
+  h5::append_vector(results, "layer_count", std::vector<std::int64_t>(dx.size(), 0));
+  Handle layers = h5::create_group(file, "layers");
+  h5::create_extendible<std::int32_t>(layers, "z");
+  h5::create_extendible<double>(layers, "dx");
+  Handle relax = h5::create_group(file, "relaxations");
+  create_columns<RelaxResult>(relax, relax_columns);
+  h5::create_extendible<std::int64_t>(relax, "lag_count");
+  h5::create_extendible<double>(relax, "lag");
+  h5::create_extendible<double>(relax, "C");
+}
+
 void write_slips(hid_t file, const std::vector<SlipRecord>& slips) {
   if (h5::exists(file, "slips")) H5Ldelete(file, "slips", H5P_DEFAULT);
   Handle g = h5::create_group(file, "slips");
   std::vector<std::int64_t> index;
-  std::vector<double> t0, t1, size;
+  std::vector<double> t0, t1, size, window_start;
   for (const auto& s : slips) {
     index.push_back(s.index);
     t0.push_back(s.t_start);
     t1.push_back(s.t_end);
     size.push_back(s.size);
+    window_start.push_back(s.window_start);
   }
   h5::write_vector(g, "index", index);
   h5::write_vector(g, "t_start", t0);
   h5::write_vector(g, "t_end", t1);
   h5::write_vector(g, "size", size);
+  h5::write_vector(g, "window_start", window_start);
 }
 
 void write_failed(hid_t file, const std::vector<FailedTask>& failed) {
@@ -73,8 +167,10 @@ ResultsContent read_results(const std::string& path) {
   ResultsContent c;
   try {
     if (h5::read_string_attribute(file, "format") != kResultsFormat) throw h5::Error("format");
-    if (h5::read_attribute<std::int32_t>(file, "format_version") != kResultsFormatVersion)
-      throw InputError(path + ": results format version is not " + std::to_string(kResultsFormatVersion));
+    const auto version = h5::read_attribute<std::int32_t>(file, "format_version");
+    if (version < 1 || version > kResultsFormatVersion)
+      throw InputError(path + ": results format version " + std::to_string(version) + " is not one this slipfork reads (1 to " +
+                       std::to_string(kResultsFormatVersion) + ")");
     c.job_text = h5::read_string_attribute(file, "job");
     c.job_origin = h5::read_string_attribute(file, "job_origin");
     c.dt = h5::read_attribute<double>(file, "dt");
@@ -83,24 +179,36 @@ ResultsContent read_results(const std::string& path) {
     const auto t0 = h5::read_vector<double>(slips, "t_start");
     const auto t1 = h5::read_vector<double>(slips, "t_end");
     const auto size = h5::read_vector<double>(slips, "size");
-    for (std::size_t k = 0; k < index.size(); ++k) c.slips.push_back({index[k], t0[k], t1[k], size[k]});
+    const auto window_start =
+        version >= 2 ? h5::read_vector<double>(slips, "window_start") : std::vector<double>(index.size(), NAN);
+    for (std::size_t k = 0; k < index.size(); ++k) c.slips.push_back({index[k], t0[k], t1[k], size[k], window_start.at(k)});
     Handle results = h5::open_group(file, "results");
-    std::vector<std::vector<std::int64_t>> ints;
-    std::vector<std::vector<double>> doubles;
-    std::vector<std::vector<std::int32_t>> int32s;
-    ReplicaResult proto;
-    for_each_column(
-        proto, [&](const char* n, std::int64_t&) { ints.push_back(h5::read_vector<std::int64_t>(results, n)); },
-        [&](const char* n, double&) { doubles.push_back(h5::read_vector<double>(results, n)); },
-        [&](const char* n, std::int32_t&) { int32s.push_back(h5::read_vector<std::int32_t>(results, n)); });
-    const std::size_t rows = ints[0].size();
-    for (std::size_t row = 0; row < rows; ++row) {
-      ReplicaResult r;
-      std::size_t a = 0, b = 0, d = 0;
-      for_each_column(
-          r, [&](const char*, std::int64_t& v) { v = ints[a++].at(row); }, [&](const char*, double& v) { v = doubles[b++].at(row); },
-          [&](const char*, std::int32_t& v) { v = int32s[d++].at(row); });
-      c.results.push_back(r);
+    c.results = read_rows<ReplicaResult>(results, result_columns);
+    if (version >= 2) {
+      const auto norm = h5::read_vector<double>(results, "norm");
+      const auto layer_count = h5::read_vector<std::int64_t>(results, "layer_count");
+      Handle layers = h5::open_group(file, "layers");
+      const auto z = h5::read_vector<std::int32_t>(layers, "z");
+      const auto dx = h5::read_vector<double>(layers, "dx");
+      std::size_t at = 0;
+      for (std::size_t row = 0; row < c.results.size(); ++row) {
+        ReplicaResult& r = c.results[row];
+        r.norm = norm.at(row);
+        for (std::int64_t k = 0; k < layer_count.at(row); ++k, ++at) r.layers.push_back({z.at(at), dx.at(at)});
+      }
+      Handle relax = h5::open_group(file, "relaxations");
+      c.relaxations = read_rows<RelaxResult>(relax, relax_columns);
+      const auto lag_count = h5::read_vector<std::int64_t>(relax, "lag_count");
+      const auto lag = h5::read_vector<double>(relax, "lag");
+      const auto C = h5::read_vector<double>(relax, "C");
+      at = 0;
+      for (std::size_t row = 0; row < c.relaxations.size(); ++row)
+        for (std::int64_t k = 0; k < lag_count.at(row); ++k, ++at) {
+          c.relaxations[row].lag.push_back(lag.at(at));
+          c.relaxations[row].C.push_back(C.at(at));
+        }
+    } else {
+      for (auto& r : c.results) r.norm = r.dx_top / r.response;
     }
     Handle failed = h5::open_group(file, "failed");
     const auto fslip = h5::read_vector<std::int64_t>(failed, "slip");
@@ -122,44 +230,55 @@ ResultsContent read_results(const std::string& path) {
 
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
-                   const std::vector<FailedTask>& failed) {
+                   const std::vector<RelaxResult>& new_relaxations, const std::vector<FailedTask>& failed) {
   h5::write_atomically(path, exists, [&](hid_t file) {
     if (!exists) {
       h5::write_string_attribute(file, "format", kResultsFormat);
-      h5::write_attribute<std::int32_t>(file, "format_version", kResultsFormatVersion);
       h5::write_string_attribute(file, "code_version", code_version());
       Handle results = h5::create_group(file, "results");
-      ReplicaResult proto;
-      for_each_column(
-          proto, [&](const char* n, std::int64_t&) { h5::create_extendible<std::int64_t>(results, n); },
-          [&](const char* n, double&) { h5::create_extendible<double>(results, n); },
-          [&](const char* n, std::int32_t&) { h5::create_extendible<std::int32_t>(results, n); });
+      create_columns<ReplicaResult>(results, result_columns);
     }
+    if (!exists || h5::read_attribute<std::int32_t>(file, "format_version") < 2) create_version_2_parts(file);
+    h5::write_attribute<std::int32_t>(file, "format_version", kResultsFormatVersion);
     h5::write_string_attribute(file, "job", job_text);
     h5::write_string_attribute(file, "job_origin", job_origin);
     h5::write_attribute(file, "dt", dt);
     write_slips(file, slips);
     write_failed(file, failed);
-    if (new_results.empty()) return;
-    Handle results = h5::open_group(file, "results");
-    std::vector<std::vector<std::int64_t>> ints;
-    std::vector<std::vector<double>> doubles;
-    std::vector<std::vector<std::int32_t>> int32s;
-    std::vector<const char*> int_names, double_names, int32_names;
-    ReplicaResult proto;
-    for_each_column(
-        proto, [&](const char* n, std::int64_t&) { int_names.push_back(n); ints.emplace_back(); },
-        [&](const char* n, double&) { double_names.push_back(n); doubles.emplace_back(); },
-        [&](const char* n, std::int32_t&) { int32_names.push_back(n); int32s.emplace_back(); });
-    for (ReplicaResult r : new_results) {
-      std::size_t a = 0, b = 0, d = 0;
-      for_each_column(
-          r, [&](const char*, std::int64_t& v) { ints[a++].push_back(v); }, [&](const char*, double& v) { doubles[b++].push_back(v); },
-          [&](const char*, std::int32_t& v) { int32s[d++].push_back(v); });
+    if (!new_results.empty()) {
+      Handle results = h5::open_group(file, "results");
+      append_rows(results, new_results, result_columns);
+      std::vector<double> norm, dx;
+      std::vector<std::int64_t> layer_count;
+      std::vector<std::int32_t> z;
+      for (const auto& r : new_results) {
+        norm.push_back(r.norm);
+        layer_count.push_back(static_cast<std::int64_t>(r.layers.size()));
+        for (const auto& layer : r.layers) {
+          z.push_back(layer.layer);
+          dx.push_back(layer.dx);
+        }
+      }
+      h5::append_vector(results, "norm", norm);
+      h5::append_vector(results, "layer_count", layer_count);
+      Handle layers = h5::open_group(file, "layers");
+      h5::append_vector(layers, "z", z);
+      h5::append_vector(layers, "dx", dx);
     }
-    for (std::size_t k = 0; k < ints.size(); ++k) h5::append_vector(results, int_names[k], ints[k]);
-    for (std::size_t k = 0; k < doubles.size(); ++k) h5::append_vector(results, double_names[k], doubles[k]);
-    for (std::size_t k = 0; k < int32s.size(); ++k) h5::append_vector(results, int32_names[k], int32s[k]);
+    if (!new_relaxations.empty()) {
+      Handle relax = h5::open_group(file, "relaxations");
+      append_rows(relax, new_relaxations, relax_columns);
+      std::vector<std::int64_t> lag_count;
+      std::vector<double> lag, C;
+      for (const auto& r : new_relaxations) {
+        lag_count.push_back(static_cast<std::int64_t>(r.lag.size()));
+        lag.insert(lag.end(), r.lag.begin(), r.lag.end());
+        C.insert(C.end(), r.C.begin(), r.C.end());
+      }
+      h5::append_vector(relax, "lag_count", lag_count);
+      h5::append_vector(relax, "lag", lag);
+      h5::append_vector(relax, "C", C);
+    }
   });
 }
 

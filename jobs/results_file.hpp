@@ -2,18 +2,25 @@
 // replica; written by copy and rename (rank 0 is the only writer), so a kill
 // at any moment leaves the last complete version.
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "analysis/layers.hpp"
+
 namespace slipfork {
 
 constexpr const char* kResultsFormat = "slipfork-results";
-constexpr int kResultsFormatVersion = 1;
+// Version 2 added layer profiles, relaxation replicas, the fork window of
+// each slip and the normalisation of each response; version 1 files are read
+// (without them) and upgraded in place when a sweep continues them.
+constexpr int kResultsFormatVersion = 2;
 
 struct SlipRecord {
   std::int64_t index = 0;  // position in the trajectory's slip catalogue
   double t_start = 0, t_end = 0, size = 0;
+  double window_start = NAN;  // start of the fork window (forks.from); NaN for explicit offsets
 };
 
 struct ReplicaResult {
@@ -23,6 +30,17 @@ struct ReplicaResult {
   double alpha = 0, omega = 0, tau = 0;
   std::int64_t k = 1;  // step divisor
   double dx_top = 0, dz_top = 0, response = 0;
+  double norm = NAN;                     // alpha P0 or alpha sigma(t): response = dx / norm
+  std::vector<LayerDifference> layers;   // Delta x per layer z (empty in version-1 files)
+};
+
+// One relaxation replica: C(t, t + s) at the lags s.
+struct RelaxResult {
+  std::int64_t slip = 0, fork_step = 0;
+  double t = 0;  // fork time
+  double window = 0;
+  std::int64_t every = 0;  // steps between lags
+  std::vector<double> lag, C;
 };
 
 struct FailedTask {
@@ -35,15 +53,16 @@ struct ResultsContent {
   double dt = 0;                     // the trajectory's time step
   std::vector<SlipRecord> slips;
   std::vector<ReplicaResult> results;
+  std::vector<RelaxResult> relaxations;
   std::vector<FailedTask> failed;
 };
 
 // Reads a results file; InputError naming the file when it is not one.
 ResultsContent read_results(const std::string& path);
 // Creates the file, or rewrites it with `slips` and `failed` replaced and
-// `new_results` appended (atomically either way).
+// `new_results` and `new_relaxations` appended (atomically either way).
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
-                   const std::vector<FailedTask>& failed);
+                   const std::vector<RelaxResult>& new_relaxations, const std::vector<FailedTask>& failed);
 
 }  // namespace slipfork

@@ -6,7 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <deque>
+#include <list>
 #include <map>
 #include <set>
 #include <thread>
@@ -17,6 +19,8 @@
 #include "jobs/driver.hpp"
 #include "jobs/file_lock.hpp"
 #include "jobs/progress.hpp"
+#include "jobs/reduce.hpp"
+#include "jobs/selection.hpp"
 #include "replica/fork.hpp"
 #include "replica/replica.hpp"
 
@@ -49,65 +53,105 @@ struct ReplicaSpec {
 struct Task {
   std::int64_t slip = 0, fork_step = 0;
   std::vector<ReplicaSpec> replicas;
+  bool relax = false;  // the fork's relaxation replica is still needed
 };
 
 using ReplicaKey = std::tuple<std::int64_t, std::int64_t, int, int, double, double, double>;
 ReplicaKey key_of(const ReplicaResult& r) { return {r.slip, r.fork_step, r.kind, r.shape, r.alpha, r.omega, r.tau}; }
+using RelaxKey = std::tuple<std::int64_t, std::int64_t, double, std::int64_t>;
+RelaxKey key_of(const RelaxResult& r) { return {r.slip, r.fork_step, r.window, r.every}; }
 
 std::vector<double> encode(const Task& t) {
-  std::vector<double> v{static_cast<double>(t.slip), static_cast<double>(t.fork_step), static_cast<double>(t.replicas.size())};
+  std::vector<double> v{static_cast<double>(t.slip), static_cast<double>(t.fork_step), t.relax ? 1.0 : 0.0,
+                        static_cast<double>(t.replicas.size())};
   for (const auto& r : t.replicas)
     v.insert(v.end(), {static_cast<double>(r.kind), static_cast<double>(r.shape), r.alpha, r.omega});
   return v;
 }
 Task decode_task(const std::vector<double>& v) {
-  Task t{static_cast<std::int64_t>(v[0]), static_cast<std::int64_t>(v[1]), {}};
-  for (std::size_t k = 0; k < static_cast<std::size_t>(v[2]); ++k) {
-    const double* r = &v[3 + 4 * k];
+  Task t{static_cast<std::int64_t>(v[0]), static_cast<std::int64_t>(v[1]), {}, v[2] != 0.0};
+  for (std::size_t k = 0; k < static_cast<std::size_t>(v[3]); ++k) {
+    const double* r = &v[4 + 4 * k];
     t.replicas.push_back({static_cast<PulseKind>(static_cast<int>(r[0])), static_cast<PulseShape>(static_cast<int>(r[1])), r[2], r[3]});
   }
   return t;
 }
 
-constexpr int kResultFields = 12;
-std::vector<double> encode(const std::vector<ReplicaResult>& results, double replica_steps) {
-  std::vector<double> v{replica_steps, static_cast<double>(results.size())};
-  for (const auto& r : results)
+// What one task computed, and how many replica steps it took.
+struct TaskResult {
+  std::vector<ReplicaResult> rows;
+  std::vector<RelaxResult> relaxations;  // none or one
+  double replica_steps = 0;
+};
+
+// Every field travels as a double (integers below 2^53 exactly); variable
+// parts (layers, lags) are preceded by their count.
+std::vector<double> encode(const TaskResult& t) {
+  std::vector<double> v{t.replica_steps, static_cast<double>(t.rows.size())};
+  for (const auto& r : t.rows) {
     v.insert(v.end(), {static_cast<double>(r.slip), static_cast<double>(r.fork_step), r.t, static_cast<double>(r.kind),
                        static_cast<double>(r.shape), r.alpha, r.omega, r.tau, static_cast<double>(r.k), r.dx_top,
-                       r.dz_top, r.response});
+                       r.dz_top, r.response, r.norm, static_cast<double>(r.layers.size())});
+    for (const auto& layer : r.layers) v.insert(v.end(), {static_cast<double>(layer.layer), layer.dx});
+  }
+  v.push_back(static_cast<double>(t.relaxations.size()));
+  for (const auto& r : t.relaxations) {
+    v.insert(v.end(), {static_cast<double>(r.slip), static_cast<double>(r.fork_step), r.t, r.window,
+                       static_cast<double>(r.every), static_cast<double>(r.lag.size())});
+    v.insert(v.end(), r.lag.begin(), r.lag.end());
+    v.insert(v.end(), r.C.begin(), r.C.end());
+  }
   return v;
 }
-std::vector<ReplicaResult> decode_results(const std::vector<double>& v, double& replica_steps) {
-  replica_steps = v[0];
-  std::vector<ReplicaResult> out;
-  for (std::size_t k = 0; k < static_cast<std::size_t>(v[1]); ++k) {
-    const double* f = &v[2 + kResultFields * k];
+TaskResult decode_result(const std::vector<double>& v) {
+  TaskResult t;
+  std::size_t at = 0;
+  auto next = [&]() { return v.at(at++); };
+  auto next_int = [&]() { return static_cast<std::int64_t>(next()); };
+  t.replica_steps = next();
+  for (std::int64_t rows = next_int(); rows > 0; --rows) {
     ReplicaResult r;
-    r.slip = static_cast<std::int64_t>(f[0]);
-    r.fork_step = static_cast<std::int64_t>(f[1]);
-    r.t = f[2];
-    r.kind = static_cast<std::int32_t>(f[3]);
-    r.shape = static_cast<std::int32_t>(f[4]);
-    r.alpha = f[5];
-    r.omega = f[6];
-    r.tau = f[7];
-    r.k = static_cast<std::int64_t>(f[8]);
-    r.dx_top = f[9];
-    r.dz_top = f[10];
-    r.response = f[11];
-    out.push_back(r);
+    r.slip = next_int();
+    r.fork_step = next_int();
+    r.t = next();
+    r.kind = static_cast<std::int32_t>(next_int());
+    r.shape = static_cast<std::int32_t>(next_int());
+    r.alpha = next();
+    r.omega = next();
+    r.tau = next();
+    r.k = next_int();
+    r.dx_top = next();
+    r.dz_top = next();
+    r.response = next();
+    r.norm = next();
+    for (std::int64_t layers = next_int(); layers > 0; --layers) {
+      const int z = static_cast<int>(next_int());
+      r.layers.push_back({z, next()});
+    }
+    t.rows.push_back(std::move(r));
   }
-  return out;
+  for (std::int64_t relaxations = next_int(); relaxations > 0; --relaxations) {
+    RelaxResult r;
+    r.slip = next_int();
+    r.fork_step = next_int();
+    r.t = next();
+    r.window = next();
+    r.every = next_int();
+    const auto n = static_cast<std::size_t>(next_int());
+    for (std::size_t k = 0; k < n; ++k) r.lag.push_back(next());
+    for (std::size_t k = 0; k < n; ++k) r.C.push_back(next());
+    t.relaxations.push_back(std::move(r));
+  }
+  return t;
 }
 
 // Every replica of one task, on this rank.
-std::vector<ReplicaResult> run_task(const SweepJob& job, const Task& task, double& replica_steps) {
+TaskResult run_task(const SweepJob& job, const Task& task) {
   const TrajectoryFile file(job.trajectory);
   const ForkPoint fork = fork_at_step(file, task.fork_step);
   ReferenceCache cache;
-  std::vector<ReplicaResult> out;
-  replica_steps = static_cast<double>(fork.replayed_steps);
+  TaskResult out;
+  out.replica_steps = static_cast<double>(fork.replayed_steps);
   const double base_steps = job.tau / fork.config.run.dt;
   for (const auto& spec : task.replicas) {
     Perturbation p;
@@ -118,7 +162,7 @@ std::vector<ReplicaResult> run_task(const SweepJob& job, const Task& task, doubl
     p.tau = job.tau;
     const std::size_t references_before = cache.runs();
     const Response r = respond(fork, p, cache);
-    replica_steps += base_steps * static_cast<double>(r.k) * (cache.runs() > references_before ? 2.0 : 1.0);
+    out.replica_steps += base_steps * static_cast<double>(r.k) * (cache.runs() > references_before ? 2.0 : 1.0);
     ReplicaResult row;
     row.slip = task.slip;
     row.fork_step = task.fork_step;
@@ -132,7 +176,14 @@ std::vector<ReplicaResult> run_task(const SweepJob& job, const Task& task, doubl
     row.dx_top = r.dX;
     row.dz_top = r.dZ;
     row.response = r.dX / r.normalisation;
-    out.push_back(row);
+    row.norm = r.normalisation;
+    row.layers = r.layers;
+    out.rows.push_back(std::move(row));
+  }
+  if (task.relax) {
+    const Relaxation r = relax(fork, job.relax->window, job.relax->every);
+    out.replica_steps += job.relax->window / fork.config.run.dt;
+    out.relaxations.push_back({task.slip, task.fork_step, fork.time, job.relax->window, job.relax->every, r.lag, r.C});
   }
   return out;
 }
@@ -156,22 +207,26 @@ class Master {
                          "); change them back, or write to a new output.file");
       }
       for (const auto& r : stored.results) done_.insert(key_of(r));
-      results_done_ = stored.results.size();
+      for (const auto& r : stored.relaxations) relax_done_.insert(key_of(r));
       failed_ = stored.failed;
       for (const auto& slip : stored.slips) stored_slips_[slip.index] = slip;
       results_exist_ = true;
     }
-    // tau must be whole steps of every dt / k: check it on dt before any file is made
+    // tau and the relaxation window must be whole steps of dt (tau of every
+    // dt / k): check them before any file is made
     const double dt = job.scene ? job.scene->run.dt
                                 : (exists(job.trajectory) ? TrajectoryFile(job.trajectory).header().config.run.dt
                                                           : load_config("", {}).run.dt);
-    whole_steps(job.tau, dt, job.origin + ": key 'pulses.tau'");
+    if (!job.omegas.empty()) whole_steps(job.tau, dt, job.origin + ": key 'pulses.tau'");
+    if (job.relax) whole_steps(job.relax->window, dt, job.origin + ": key 'relax.window'");
     driver_.emplace(DriverOptions{job.trajectory, job.scene, job.snapshot_every, job.series_every});
     dt_ = driver_->config().run.dt;
     target_ = std::max<std::int64_t>(driver_->engine().step_count(), std::llround(job.until / dt_));
     detector_.emplace(driver_->config().slips.threshold);
+    selector_.emplace(job);
     const Series& h = driver_->history();
-    for (std::size_t k = 0; k < h.size(); ++k) consider(detector_->feed(h.t[k], h.V_x[k], h.X[k]));
+    for (std::size_t k = 0; k < h.size(); ++k) observe(h.t[k], h.V_x[k], h.X[k]);
+    if (!driving()) finish_selection();
     write({});
   }
 
@@ -180,8 +235,12 @@ class Master {
     auto last_print = start;
     while (true) {
       if (driving()) {
-        if (const auto sample = driver_->advance(target_)) consider(detector_->feed(sample->t, sample->V_x, sample->X));
-        if (!driving()) std::fprintf(stderr, "sweep: driving done at t = %g\n", driver_->engine().time());
+        if (const auto sample = driver_->advance(target_)) observe(sample->t, sample->V_x, sample->X);
+        release_deferred();
+        if (!driving()) {
+          finish_selection();
+          std::fprintf(stderr, "sweep: driving done at t = %g\n", driver_->engine().time());
+        }
         if (ranks_ > 1) serve(false);
       } else {
         if (queue_.empty() && in_flight_ == 0) break;
@@ -202,71 +261,96 @@ class Master {
   }
 
  private:
+  // Drive on until the selection is complete and every fork after a slip
+  // (forks.after) has been reached.
   bool driving() const {
     if (driver_->engine().step_count() >= target_) return false;
-    if (job_.count > 0 && static_cast<std::int64_t>(selected_.size()) >= job_.count) return false;
-    if (!job_.times.empty() && matched_times_.size() == job_.times.size()) return false;
-    return true;
+    return !selector_->complete() || !deferred_.empty();
   }
 
-  void consider(const std::optional<Slip>& slip) {
-    if (!slip) return;
-    const std::int64_t index = slips_seen_++;
-    if (slip->size < job_.min_size) return;
-    if (job_.count > 0 && static_cast<std::int64_t>(selected_.size()) >= job_.count) return;
-    if (!job_.times.empty()) {
-      bool match = false;
-      for (std::size_t k = 0; k < job_.times.size(); ++k)
-        if (std::fabs(slip->t_start - job_.times[k]) <= 0.5 && matched_times_.insert(k).second) match = true;
-      if (!match) return;
+  // One series row: the slip it ends, and the slips.times matches it decides.
+  void observe(double t, double vx, double x) {
+    if (const auto slip = detector_->feed(t, vx, x))
+      for (const auto& s : selector_->slip_ended(*slip)) select(s);
+    for (const auto& s : selector_->reached(t, detector_->slipping_since())) select(s);
+  }
+
+  // Driving ended (at `until`, or the selection is complete).
+  void finish_selection() {
+    for (const auto& s : selector_->finish()) select(s);
+    if (!deferred_.empty()) {
+      std::fprintf(stderr, "sweep: %zu fork times after the last slip lie beyond trajectory.until: skipped\n", deferred_.size());
+      tasks_total_ -= deferred_.size();
+      deferred_.clear();
     }
-    selected_.push_back({index, slip->t_start, slip->t_end, slip->size});
+  }
+
+  void select(const SlipRecord& slip) {
+    selected_.push_back(slip);
     // forks just before now replay from a snapshot that must be on disk
     driver_->snapshot_now();
-    for (const double offset : job_.offsets) {
-      const std::int64_t fork_step = std::llround((slip->t_start - offset) / dt_);
-      if (fork_step < 0) continue;
-      Task task{index, fork_step, {}};
+    const std::size_t queued_before = queue_.size();
+    for (const std::int64_t fork_step : fork_steps(job_, slip.t_start, slip.window_start, dt_)) {
+      Task task{slip.index, fork_step, {}, false};
       for (const auto kind : job_.kinds)
         for (const auto shape : job_.shapes)
           for (const double alpha : job_.alphas)
             for (const double omega : job_.omegas) {
-              const ReplicaKey key{index, fork_step, static_cast<int>(kind), static_cast<int>(shape), alpha, omega, job_.tau};
+              const ReplicaKey key{slip.index, fork_step, static_cast<int>(kind), static_cast<int>(shape), alpha, omega, job_.tau};
               if (!done_.count(key)) task.replicas.push_back({kind, shape, alpha, omega});
             }
+      if (job_.relax) task.relax = !relax_done_.count({slip.index, fork_step, job_.relax->window, job_.relax->every});
       ++tasks_total_;
-      if (task.replicas.empty()) {
+      if (task.replicas.empty() && !task.relax) {
         ++tasks_done_;
         continue;
       }
       // a task that failed before is tried again: its old failure goes
-      std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == index && f.fork_step == fork_step; });
-      queue_.push_back(task);
+      std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip.index && f.fork_step == fork_step; });
+      if (fork_step > driver_->engine().step_count()) deferred_.push_back(task);
+      else queue_.push_back(task);
     }
     write({});
-    std::fprintf(stderr, "sweep: slip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued\n",
-                 static_cast<long long>(index), slip->t_start, slip->size, queue_.size());
+    std::fprintf(stderr, "sweep: slip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s\n",
+                 static_cast<long long>(slip.index), slip.t_start, slip.size, queue_.size() - queued_before,
+                 deferred_.empty() ? "" : (", " + std::to_string(deferred_.size()) + " after it wait for the drive").c_str());
+  }
+
+  // Forks after a slip become tasks once the drive has passed them.
+  void release_deferred() {
+    const std::int64_t now = driver_->engine().step_count();
+    if (deferred_.empty() || std::none_of(deferred_.begin(), deferred_.end(), [&](const Task& t) { return t.fork_step <= now; }))
+      return;
+    driver_->snapshot_now();
+    for (auto it = deferred_.begin(); it != deferred_.end();) {
+      if (it->fork_step <= now) {
+        queue_.push_back(*it);
+        it = deferred_.erase(it);
+      } else {
+        ++it;
+      }
+    }
   }
 
   void started_tasks() {
     if (!first_task_) first_task_ = std::chrono::steady_clock::now();
   }
 
-  void record(const std::vector<ReplicaResult>& rows, double steps) {
-    for (const auto& r : rows) done_.insert(key_of(r));
-    results_done_ += rows.size();
-    replica_steps_ += steps;
+  void record(const TaskResult& result) {
+    for (const auto& r : result.rows) done_.insert(key_of(r));
+    for (const auto& r : result.relaxations) relax_done_.insert(key_of(r));
+    replica_steps_ += result.replica_steps;
     ++tasks_done_;
-    write(rows);
+    write(result);
   }
 
-  void write(const std::vector<ReplicaResult>& rows) {
+  void write(const TaskResult& result) {
     // slips selected by an earlier version of the job keep their rows
     std::map<std::int64_t, SlipRecord> slips = stored_slips_;
     for (const auto& slip : selected_) slips[slip.index] = slip;
     std::vector<SlipRecord> all;
     for (const auto& [index, slip] : slips) all.push_back(slip);
-    write_results(job_.results, results_exist_, job_.text, job_.origin, dt_, all, rows, failed_);
+    write_results(job_.results, results_exist_, job_.text, job_.origin, dt_, all, result.rows, result.relaxations, failed_);
     results_exist_ = true;
   }
 
@@ -274,10 +358,8 @@ class Master {
     started_tasks();
     const Task task = queue_.front();
     queue_.pop_front();
-    double steps = 0;
     try {
-      const auto rows = run_task(job_, task, steps);
-      record(rows, steps);
+      record(run_task(job_, task));
     } catch (const std::exception& e) {
       failed_.push_back({task.slip, task.fork_step, e.what()});
       ++tasks_done_;
@@ -315,9 +397,7 @@ class Master {
           std::vector<double> buffer(static_cast<std::size_t>(length));
           MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
           if (status.MPI_TAG == kResult) {
-            double steps = 0;
-            const auto rows = decode_results(buffer, steps);
-            record(rows, steps);
+            record(decode_result(buffer));
             --in_flight_;
           }
         }
@@ -341,7 +421,7 @@ class Master {
     const double elapsed =
         first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
-    const std::size_t left = queue_.size() + static_cast<std::size_t>(in_flight_);
+    const std::size_t left = queue_.size() + deferred_.size() + static_cast<std::size_t>(in_flight_);
     const double per_task = tasks_done_ > 0 ? elapsed / static_cast<double>(tasks_done_) : NAN;
     std::fprintf(stderr, "sweep: t = %.1f / %.1f, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n",
                  driver_->engine().time(), static_cast<double>(target_) * dt_, tasks_done_, left, tasks_total_, rate,
@@ -353,18 +433,20 @@ class Master {
   FileLock lock_;
   std::optional<TrajectoryDriver> driver_;
   std::optional<SlipDetector> detector_;
+  std::optional<SlipSelector> selector_;
   double dt_ = 0;
-  std::int64_t target_ = 0, slips_seen_ = 0;
+  std::int64_t target_ = 0;
   std::vector<SlipRecord> selected_;
   std::map<std::int64_t, SlipRecord> stored_slips_;
-  std::set<std::size_t> matched_times_;
   std::set<ReplicaKey> done_;
+  std::set<RelaxKey> relax_done_;
   std::vector<FailedTask> failed_;
   std::deque<Task> queue_;
+  std::list<Task> deferred_;  // forks after a slip, not yet driven to
   std::deque<int> idle_;
   std::map<int, Task> assigned_;
   int in_flight_ = 0;
-  std::size_t tasks_total_ = 0, tasks_done_ = 0, results_done_ = 0;
+  std::size_t tasks_total_ = 0, tasks_done_ = 0;
   double replica_steps_ = 0;
   bool results_exist_ = false;
   std::optional<std::chrono::steady_clock::time_point> first_task_;
@@ -382,9 +464,7 @@ void worker(const SweepJob& job) {
     if (status.MPI_TAG == kStop) return;
     const Task task = decode_task(buffer);
     try {
-      double steps = 0;
-      const auto rows = run_task(job, task, steps);
-      const auto message = encode(rows, steps);
+      const auto message = encode(run_task(job, task));
       MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, 0, kResult, MPI_COMM_WORLD);
     } catch (const std::exception& e) {
       const std::string what = e.what();
@@ -394,79 +474,6 @@ void worker(const SweepJob& job) {
 }
 
 }  // namespace
-
-void write_advance_table(const ResultsContent& c, double beta, std::ostream& out) {
-  // curves: (slip, kind, shape, alpha, omega) -> fork time -> dx_top
-  std::map<std::tuple<std::int64_t, int, int, double, double>, std::map<double, double>> curves;
-  for (const auto& r : c.results) curves[{r.slip, r.kind, r.shape, r.alpha, r.omega}][r.t] = r.dx_top;
-  std::map<std::int64_t, SlipRecord> slips;
-  for (const auto& s : c.slips) slips[s.index] = s;
-  out << "slip,t_s,size,kind,shape,alpha,omega,dt_a,note\n";
-  char line[256];
-  for (const auto& [key, curve] : curves) {
-    const auto& [slip, kind, shape, alpha, omega] = key;
-    const SlipRecord& s = slips.at(slip);
-    std::vector<double> t, dx;
-    for (const auto& [time, value] : curve) {
-      if (time > s.t_start) continue;
-      t.push_back(time);
-      dx.push_back(value);
-    }
-    const AdvanceTime a = advance_time(t, dx, s.t_start, beta * s.size);
-    char dt_a[32] = "";
-    if (a.dt_a) std::snprintf(dt_a, sizeof dt_a, "%.10g", *a.dt_a);
-    std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%s,%.10g,%.10g,%s,%s\n", static_cast<long long>(slip), s.t_start,
-                  s.size, kind_name(static_cast<PulseKind>(kind)).c_str(), shape_name(static_cast<PulseShape>(shape)).c_str(),
-                  alpha, omega, dt_a, a.note.c_str());
-    out << line;
-  }
-}
-
-void write_curves(const ResultsContent& c, std::ostream& out) {
-  std::map<std::tuple<std::int64_t, int, int, double, double, double>, const ReplicaResult*> sorted;
-  for (const auto& r : c.results) sorted[{r.slip, r.kind, r.shape, r.alpha, r.omega, r.t}] = &r;
-  out << "slip,kind,shape,alpha,omega,t,dx,response\n";
-  char line[256];
-  for (const auto& [key, r] : sorted) {
-    std::snprintf(line, sizeof line, "%lld,%s,%s,%.10g,%.10g,%.10g,%.10g,%.10g\n", static_cast<long long>(r->slip),
-                  kind_name(static_cast<PulseKind>(r->kind)).c_str(), shape_name(static_cast<PulseShape>(r->shape)).c_str(),
-                  r->alpha, r->omega, r->t, r->dx_top, r->response);
-    out << line;
-  }
-}
-
-int table_command(const std::string& path, std::optional<double> beta, bool curves, std::ostream& out) {
-  const ResultsContent c = read_results(path);
-  if (beta && !(*beta > 0 && *beta <= 1)) throw InputError("--beta must be in (0, 1]");
-  if (curves) write_curves(c, out);
-  else write_advance_table(c, beta.value_or(parse_job(c.job_text, c.job_origin).beta), out);
-  return 0;
-}
-
-int status_command(const std::string& path, std::ostream& out) {
-  const ResultsContent c = read_results(path);
-  const SweepJob job = parse_job(c.job_text, c.job_origin);
-  const std::size_t per_fork = job.kinds.size() * job.shapes.size() * job.alphas.size() * job.omegas.size();
-  std::set<std::pair<std::int64_t, std::int64_t>> forks_done;
-  std::map<std::pair<std::int64_t, std::int64_t>, std::size_t> per_task;
-  for (const auto& r : c.results) ++per_task[{r.slip, r.fork_step}];
-  for (const auto& [task, n] : per_task)
-    if (n >= per_fork) forks_done.insert(task);
-  // fork times before t = 0 are skipped, as the sweep skips them
-  const double dt = c.dt;
-  std::size_t expected_tasks = 0;
-  for (const auto& s : c.slips)
-    for (const double offset : job.offsets) expected_tasks += std::llround((s.t_start - offset) / dt) >= 0;
-  out << "job: " << c.job_origin << "\n"
-      << "slips selected: " << c.slips.size() << (job.count > 0 ? " of " + std::to_string(job.count) : std::string()) << "\n"
-      << "tasks (fork times) done: " << forks_done.size() << " of " << expected_tasks << " for the selected slips\n"
-      << "replicas done: " << c.results.size() << " of " << expected_tasks * per_fork << "\n"
-      << "pending tasks: " << (expected_tasks - std::min(expected_tasks, forks_done.size() + c.failed.size())) << "\n"
-      << "failed tasks: " << c.failed.size() << "\n";
-  for (const auto& f : c.failed)
-    out << "  slip " << f.slip << " fork step " << f.fork_step << ": " << f.message << "\n";
-  return 0;
-}
 
 int sweep_command(const std::string& job_path, std::ostream& out) {
   MPI_Init(nullptr, nullptr);
@@ -495,7 +502,7 @@ int sweep_command(const std::string& job_path, std::ostream& out) {
         std::fprintf(stderr, "slipfork: %s\n", e.what());
         MPI_Abort(MPI_COMM_WORLD, dynamic_cast<const InputError*>(&e) ? 2 : 3);
       }
-      if (code == 0) write_advance_table(read_results(job.results), job.beta, out);
+      if (code == 0) write_advance_table(read_results(job.results), job.beta, job.rule, out);
     } else {
       int ok = 0;
       MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);

@@ -467,8 +467,13 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
   }
 
   {  // the table: header, notes, and the advance times recomputed from the curves
-    for (const double beta : {0.2, 0.05}) {
-      const Outcome t = slipfork_in(dir, beta == 0.2 ? "table results.h5" : "table --beta 0.05 results.h5");
+    // the default rule is the job's reduce.rule, "first" when not given
+    for (const auto& [beta, rule, args] : {std::tuple{0.2, AdvanceRule::First, "table results.h5"},
+                                           std::tuple{0.05, AdvanceRule::First, "table --beta 0.05 results.h5"},
+                                           std::tuple{0.2, AdvanceRule::Stay, "table --rule stay results.h5"},
+                                           std::tuple{0.05, AdvanceRule::Stay, "table --rule stay --beta 0.05 results.h5"}}) {
+      const Outcome t = slipfork_in(dir, args);
+      INFO(args);
       REQUIRE(t.code == 0);
       const auto lines = lines_of(t.out);
       REQUIRE(!lines.empty());
@@ -488,6 +493,7 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
           CHECK(f[8].empty());
           CHECK(std::stod(f[7]) > 0);  // never 0
         }
+        CHECK(f[8].find(',') == std::string::npos);
         // the same from the stored curve
         const std::int64_t slip = std::stoll(f[0]);
         const double omega = std::stod(f[6]);
@@ -500,11 +506,13 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
         std::vector<double> ts, dx;
         for (const auto& [tt, v] : curve) ts.push_back(tt), dx.push_back(v);
         const SlipRecord& sr = slips.at(slip);
-        const AdvanceTime a = advance_time(ts, dx, sr.t_start, beta * sr.size);
-        char expect[32] = "";
+        const AdvanceTime a = advance_time(ts, dx, sr.t_start, beta * sr.size, rule);
+        char expect[32] = "", bound[32] = "";
         if (a.dt_a) std::snprintf(expect, sizeof expect, "%.10g", *a.dt_a);
+        if (a.lower_bound) std::snprintf(bound, sizeof bound, "%.10g", *a.lower_bound);
         CHECK(f[7] == expect);
-        CHECK(f[8] == a.note);
+        // a crossing before the window gives the window as a lower bound, in the note
+        CHECK(f[8] == (a.lower_bound ? a.note + " (dt_a >= " + bound + ")" : a.note));
       }
       CHECK(present > 0);
       CHECK(empty > 0);  // the first slip, forked only at t = 0, brackets nothing
@@ -512,13 +520,15 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
     const std::string by_default = slipfork_in(dir, "table results.h5").out;
     const std::string by_beta = slipfork_in(dir, "table --beta 0.05 results.h5").out;
     CHECK(by_default != by_beta);
+    CHECK(slipfork_in(dir, "table --rule first results.h5").out == by_default);
     CHECK(slipfork_in(dir, "table --beta 0.2 results.h5").out == by_default);  // the job's reduce.beta
     CHECK(s.out == by_default);
   }
 
   {  // table and status refuse bad input with exit 2
     for (const std::string args : {"table --beta 0 results.h5", "table --beta 1.5 results.h5", "table job.toml",
-                                   "status job.toml", "table missing.h5", "status missing.h5", "table traj.h5"}) {
+                                   "status job.toml", "table missing.h5", "status missing.h5", "table traj.h5",
+                                   "table --rule last results.h5", "table --curves --profiles results.h5"}) {
       const Outcome t = slipfork_in(dir, args);
       INFO(args << ": " << t.err);
       CHECK(t.code == 2);

@@ -1,0 +1,194 @@
+#include "jobs/reduce.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <set>
+#include <tuple>
+#include <vector>
+
+#include "analysis/resonance.hpp"
+#include "analysis/spectrum.hpp"
+#include "jobs/job.hpp"
+#include "replica/perturbation.hpp"
+
+namespace slipfork {
+namespace {
+
+// The parameters that make one response curve over fork times.
+using CurveKey = std::tuple<std::int64_t, int, int, double, double>;  // slip, kind, shape, alpha, omega
+using GroupKey = std::tuple<std::int64_t, int, int, double>;          // slip, kind, shape, alpha
+
+std::map<std::int64_t, SlipRecord> slips_by_index(const ResultsContent& c) {
+  std::map<std::int64_t, SlipRecord> slips;
+  for (const auto& s : c.slips) slips[s.index] = s;
+  return slips;
+}
+
+std::string names(int kind, int shape) {
+  return kind_name(static_cast<PulseKind>(kind)) + "," + shape_name(static_cast<PulseShape>(shape));
+}
+
+// The response curves before each slip: fork time -> value, t <= t_s.
+std::map<CurveKey, std::map<double, const ReplicaResult*>> curves_before_slips(const ResultsContent& c) {
+  const auto slips = slips_by_index(c);
+  std::map<CurveKey, std::map<double, const ReplicaResult*>> curves;
+  for (const auto& r : c.results)
+    if (r.t <= slips.at(r.slip).t_start) curves[{r.slip, r.kind, r.shape, r.alpha, r.omega}][r.t] = &r;
+  return curves;
+}
+
+std::string number(const std::optional<double>& v) {
+  if (!v) return "";
+  char text[32];
+  std::snprintf(text, sizeof text, "%.10g", *v);
+  return text;
+}
+
+}  // namespace
+
+void write_advance_table(const ResultsContent& c, double beta, AdvanceRule rule, std::ostream& out) {
+  const auto slips = slips_by_index(c);
+  out << "slip,t_s,size,kind,shape,alpha,omega,dt_a,note\n";
+  char line[512];
+  for (const auto& [key, curve] : curves_before_slips(c)) {
+    const auto& [slip, kind, shape, alpha, omega] = key;
+    const SlipRecord& s = slips.at(slip);
+    std::vector<double> t, dx;
+    for (const auto& [time, r] : curve) {
+      t.push_back(time);
+      dx.push_back(r->dx_top);
+    }
+    const AdvanceTime a = advance_time(t, dx, s.t_start, beta * s.size, rule);
+    const std::string note = a.lower_bound ? a.note + " (dt_a >= " + number(a.lower_bound) + ")" : a.note;
+    std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,%s,%s\n", static_cast<long long>(slip), s.t_start, s.size,
+                  names(kind, shape).c_str(), alpha, omega, number(a.dt_a).c_str(), note.c_str());
+    out << line;
+  }
+}
+
+void write_curves(const ResultsContent& c, std::ostream& out) {
+  std::map<std::tuple<std::int64_t, int, int, double, double, double>, const ReplicaResult*> sorted;
+  for (const auto& r : c.results) sorted[{r.slip, r.kind, r.shape, r.alpha, r.omega, r.t}] = &r;
+  out << "slip,kind,shape,alpha,omega,t,dx,response\n";
+  char line[256];
+  for (const auto& [key, r] : sorted) {
+    std::snprintf(line, sizeof line, "%lld,%s,%.10g,%.10g,%.10g,%.10g,%.10g\n", static_cast<long long>(r->slip),
+                  names(r->kind, r->shape).c_str(), r->alpha, r->omega, r->t, r->dx_top, r->response);
+    out << line;
+  }
+}
+
+void write_profiles(const ResultsContent& c, std::ostream& out) {
+  std::map<std::tuple<std::int64_t, int, int, double, double, double>, const ReplicaResult*> sorted;
+  for (const auto& r : c.results) sorted[{r.slip, r.kind, r.shape, r.alpha, r.omega, r.t}] = &r;
+  out << "slip,kind,shape,alpha,omega,t,z,dx,response\n";
+  char line[256];
+  for (const auto& [key, r] : sorted)
+    for (const auto& layer : r->layers) {
+      std::snprintf(line, sizeof line, "%lld,%s,%.10g,%.10g,%.10g,%d,%.10g,%.10g\n", static_cast<long long>(r->slip),
+                    names(r->kind, r->shape).c_str(), r->alpha, r->omega, r->t, layer.layer, layer.dx, layer.dx / r->norm);
+      out << line;
+    }
+}
+
+int table_command(const TableOptions& o, std::ostream& out) {
+  if (o.beta && !(*o.beta > 0 && *o.beta <= 1)) throw InputError("--beta must be in (0, 1]");
+  const AdvanceRule asked_rule = o.rule ? parse_rule(*o.rule) : AdvanceRule::First;
+  if (o.curves && o.profiles) throw InputError("--curves and --profiles exclude each other");
+  const ResultsContent c = read_results(o.path);
+  if (o.curves) {
+    write_curves(c, out);
+  } else if (o.profiles) {
+    write_profiles(c, out);
+  } else {
+    const SweepJob job = parse_job(c.job_text, c.job_origin);
+    write_advance_table(c, o.beta.value_or(job.beta), o.rule ? asked_rule : job.rule, out);
+  }
+  return 0;
+}
+
+int status_command(const std::string& path, std::ostream& out) {
+  const ResultsContent c = read_results(path);
+  const SweepJob job = parse_job(c.job_text, c.job_origin);
+  const std::size_t per_fork = replicas_per_fork(job);
+  std::map<std::pair<std::int64_t, std::int64_t>, std::size_t> per_task;
+  for (const auto& r : c.results) ++per_task[{r.slip, r.fork_step}];
+  for (const auto& r : c.relaxations) ++per_task[{r.slip, r.fork_step}];
+  std::size_t forks_done = 0;
+  for (const auto& [task, n] : per_task) forks_done += n >= per_fork;
+  std::size_t expected_tasks = 0;
+  for (const auto& s : c.slips) expected_tasks += fork_steps(job, s.t_start, s.window_start, c.dt).size();
+  out << "job: " << c.job_origin << "\n"
+      << "slips selected: " << c.slips.size() << (job.count > 0 ? " of " + std::to_string(job.count) : std::string()) << "\n"
+      << "tasks (fork times) done: " << forks_done << " of " << expected_tasks << " for the selected slips\n"
+      << "replicas done: " << c.results.size() + c.relaxations.size() << " of " << expected_tasks * per_fork
+      << (c.relaxations.empty() ? "" : " (" + std::to_string(c.relaxations.size()) + " relaxation)") << "\n"
+      << "pending tasks: " << (expected_tasks - std::min(expected_tasks, forks_done + c.failed.size())) << "\n"
+      << "failed tasks: " << c.failed.size() << "\n";
+  for (const auto& f : c.failed) out << "  slip " << f.slip << " fork step " << f.fork_step << ": " << f.message << "\n";
+  return 0;
+}
+
+int resonance_command(const std::string& path, bool curve, std::ostream& out) {
+  const ResultsContent c = read_results(path);
+  // (slip, kind, shape, alpha) -> fork time -> omega -> response
+  std::map<GroupKey, std::map<double, std::map<double, double>>> groups;
+  for (const auto& [key, by_time] : curves_before_slips(c)) {
+    const auto& [slip, kind, shape, alpha, omega] = key;
+    for (const auto& [t, r] : by_time) groups[{slip, kind, shape, alpha}][t][omega] = r->response;
+  }
+  out << (curve ? "slip,kind,shape,alpha,omega,mean_response,sem,forks\n"
+                : "slip,kind,shape,alpha,omega_tr,omega_tr_err,peak_response,peak_to_background,peak_omega,forks,note\n");
+  char line[512];
+  for (const auto& [key, by_time] : groups) {
+    const auto& [slip, kind, shape, alpha] = key;
+    std::set<double> grid;
+    for (const auto& [t, by_omega] : by_time)
+      for (const auto& [omega, r] : by_omega) grid.insert(omega);
+    const std::vector<double> omegas(grid.begin(), grid.end());
+    std::vector<std::vector<double>> responses;
+    for (const auto& [t, by_omega] : by_time) {
+      std::vector<double> row;
+      for (const double omega : omegas) row.push_back(by_omega.count(omega) ? by_omega.at(omega) : NAN);
+      responses.push_back(std::move(row));
+    }
+    if (curve) {
+      const ResonanceCurve rc = average_over_forks(omegas, responses);
+      for (std::size_t k = 0; k < rc.omega.size(); ++k) {
+        std::snprintf(line, sizeof line, "%lld,%s,%.10g,%.10g,%.10g,%.10g,%d\n", static_cast<long long>(slip),
+                      names(kind, shape).c_str(), alpha, rc.omega[k], rc.mean[k], rc.sem[k], rc.forks[k]);
+        out << line;
+      }
+    } else {
+      const Resonance r = estimate_resonance(omegas, responses);
+      std::snprintf(line, sizeof line, "%lld,%s,%.10g,%s,%s,%.10g,%.10g,%.10g,%zu,%s\n", static_cast<long long>(slip),
+                    names(kind, shape).c_str(), alpha, number(r.omega_tr).c_str(), number(r.omega_tr_err).c_str(),
+                    r.peak_response, r.peak_to_background, r.peak_omega_grid, responses.size(), r.note.c_str());
+      out << line;
+    }
+  }
+  return 0;
+}
+
+int spectra_command(const std::string& path, std::optional<double> omega, std::ostream& out) {
+  if (omega && !(*omega >= 0)) throw InputError("--omega must be >= 0");
+  const ResultsContent c = read_results(path);
+  std::map<std::pair<std::int64_t, double>, const RelaxResult*> sorted;
+  for (const auto& r : c.relaxations) sorted[{r.slip, r.t}] = &r;
+  out << "slip,t,omega,psd\n";
+  char line[160];
+  for (const auto& [key, r] : sorted) {
+    const Spectrum s = correlation_spectrum(r->C, static_cast<double>(r->every) * c.dt);
+    auto row = [&](double w, double psd) {
+      std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%.10g\n", static_cast<long long>(r->slip), r->t, w, psd);
+      out << line;
+    };
+    if (omega) row(*omega, psd_at(s, *omega));
+    else
+      for (std::size_t k = 0; k < s.omega.size(); ++k) row(s.omega[k], s.psd[k]);
+  }
+  return 0;
+}
+
+}  // namespace slipfork

@@ -1,0 +1,37 @@
+// Reductions of a results file: advance-time tables, response curves and
+// profiles, the resonance over frequency, relaxation spectra, and status.
+// Pure readers: nothing here writes a file.
+#pragma once
+#include <optional>
+#include <ostream>
+#include <string>
+
+#include "analysis/advance_time.hpp"
+#include "jobs/results_file.hpp"
+
+namespace slipfork {
+
+// slip,t_s,size,kind,shape,alpha,omega,dt_a,note
+void write_advance_table(const ResultsContent& results, double beta, AdvanceRule rule, std::ostream& out);
+// slip,kind,shape,alpha,omega,t,dx,response
+void write_curves(const ResultsContent& results, std::ostream& out);
+// slip,kind,shape,alpha,omega,t,z,dx,response: the layer profiles Pi(t, z)
+void write_profiles(const ResultsContent& results, std::ostream& out);
+
+struct TableOptions {
+  std::string path;
+  std::optional<double> beta;       // default: the job's reduce.beta
+  std::optional<std::string> rule;  // first or stay; default: the job's reduce.rule
+  bool curves = false, profiles = false;
+};
+int table_command(const TableOptions& options, std::ostream& out);
+int status_command(const std::string& path, std::ostream& out);
+
+// slip,kind,shape,alpha,omega_tr,omega_tr_err,peak_response,peak_to_background,peak_omega,forks,note
+// (--curve: slip,kind,shape,alpha,omega,mean_response,sem,forks), over the
+// forks before each slip.
+int resonance_command(const std::string& path, bool curve, std::ostream& out);
+// slip,t,omega,psd: the PSD of every relaxation replica (at one omega when given).
+int spectra_command(const std::string& path, std::optional<double> omega, std::ostream& out);
+
+}  // namespace slipfork
