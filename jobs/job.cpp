@@ -165,7 +165,9 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   }
 
   if (const toml::table* slips = r.section("slips", false)) {
-    r.only(*slips, "slips", {"min_size", "max_size", "stop_size", "count", "times"});
+    r.only(*slips, "slips", {"min_size", "max_size", "stop_size", "count", "times", "from"});
+    job.from = r.number(*slips, "slips", "from", 0.0);
+    require(job.from >= 0, r, "slips.from", "must be >= 0");
     job.min_size = r.number(*slips, "slips", "min_size", 0.0);
     require(job.min_size >= 0, r, "slips.min_size", "must be >= 0");
     if (slips->get("max_size")) {

@@ -27,6 +27,7 @@ struct SweepJob {
   double min_size = 0;
   std::optional<double> max_size;   // select slips of at most this size
   std::optional<double> stop_size;  // stop driving after the first slip of at least this size
+  double from = 0;                  // select slips starting at or after this time
   std::int64_t count = 0;     // stop after this many selected slips (0: all up to `until`)
   std::vector<double> times;  // explicit slip start times: the nearest slip within 0.5 of each
   // [forks]: fork times t_s - offset, or every `spacing` over a window that

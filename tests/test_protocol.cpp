@@ -108,6 +108,11 @@ TEST_CASE("slips.min_size, max_size, stop_size and count select the small slips 
     SlipSelector selector(job);
     CHECK(starts_of(select_all(selector, slips)) == std::vector<double>{20, 30});
   }
+  {  // from a time on: the first slip of 0.01 after the loading phase, say
+    const SweepJob job = job_with("min_size = 0.01\ncount = 1\nfrom = 25.0\n", "offsets = [1.0]\n");
+    SlipSelector selector(job);
+    CHECK(starts_of(select_all(selector, slips)) == std::vector<double>{30});
+  }
 }
 
 TEST_CASE("fork windows: offsets, from the previous slip or a time, capped, and after the slip", "[protocol]") {
