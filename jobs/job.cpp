@@ -12,21 +12,29 @@
 namespace slipfork {
 namespace {
 
-const char* kDemoJob = R"(# The built-in demo: the first large slip of scene `paper`, P+ at 10 frequencies.
+const char* kDemoJob = R"(# The built-in demo: scene `paper`, its first two slips of 0.01 to 0.05 d
+# (t_s = 141.9 and 813), P+ pulse trains (alpha = 0.02, tau = 10) at 12
+# frequencies, forked every 4 time units over the 120 before each slip (or
+# since the slip of at least 0.01 before it). The advance times peak near
+# omega = 2.75: the fault's resonance.
 [trajectory]
 file = "demo_traj.h5"
-until = 6000.0
+until = 2000.0
+snapshot_every = 10.0
 
 [slips]
-min_size = 5.0
-count = 1
+min_size = 0.01
+max_size = 0.05
+count = 2
 
 [forks]
-window = 10.0
-spacing = 0.5
+from = "previous_slip"
+previous_min_size = 0.01
+window = 120.0
+spacing = 4.0
 
 [pulses]
-pulses = { from = 1.0, to = 100.0, count = 10, spacing = "log" }
+omega = [1.0, 1.5, 2.0, 2.5, 2.75, 3.0, 3.25, 3.5, 4.0, 5.0, 6.5, 9.0]
 kinds = ["P+"]
 shapes = ["train"]
 alpha = [0.02]
@@ -34,6 +42,7 @@ tau = 10.0
 
 [reduce]
 beta = 0.2
+rule = "first"
 
 [output]
 file = "demo_results.h5"

@@ -60,7 +60,7 @@ struct SweepJob {
 
 SweepJob load_job(const std::string& path);  // throws InputError naming the file and key
 SweepJob parse_job(const std::string& text, const std::string& origin);
-// The built-in demo: scene `paper`, the first large slip, 10 frequencies, P+, alpha = 0.02.
+// The built-in demo: scene `paper`, its first two small slips, 12 frequencies, P+, alpha = 0.02.
 SweepJob demo_job();
 // The built-in demo's job file, word for word.
 const char* demo_job_text();

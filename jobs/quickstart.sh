@@ -8,6 +8,8 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake libeigen3-dev libhdf5-dev libopenmpi-dev openmpi-bin libcli11-dev catch2
           libtomlplusplus-dev libfftw3-dev pkg-config)
+# the demo's figure: Debian's matplotlib and numpy
+if [ "${1:-}" = run ]; then packages+=(python3-matplotlib python3-numpy); fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -26,11 +28,17 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_
 
 case "${1:-}" in
   run)
-    # The built-in demo sweep on every core: drives scene `paper` to its first
-    # large slip, forks P+ replicas at 10 frequencies before it and prints the
-    # advance-time table. It continues demo_traj.h5 / demo_results.h5 if an
+    # The built-in demo sweep on every core: drives scene `paper` through its
+    # first two small slips, forks P+ replicas at 12 frequencies before each
+    # and prints the advance-time table, then the resonance and the figure of
+    # dt_a against omega. It continues demo_traj.h5 / demo_results.h5 if an
     # earlier run left them.
     mpirun --oversubscribe -np "$(nproc)" build/slipfork sweep
+    echo
+    echo "# the resonance: slipfork resonance demo_results.h5"
+    build/slipfork resonance demo_results.h5
+    echo
+    python3 analysis/figures.py --slipfork build/slipfork advance demo_results.h5 -o demo_advance.png
     ;;
   test)
     ctest --test-dir build --output-on-failure -j"$(nproc)"

@@ -3,6 +3,8 @@
 // (offsets, from the previous slip or a given time, forks after the slip).
 #include <catch2/catch.hpp>
 
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -178,6 +180,20 @@ TEST_CASE("the window of a previous_slip fork set starts at the end of the previ
     REQUIRE(selected.size() == 2);
     CHECK(selected[1].window_start == 21.0);
   }
+}
+
+TEST_CASE("jobs/examples/demo.toml is the built-in demo word for word", "[protocol]") {
+  std::ifstream in(std::string(SLIPFORK_SOURCE_DIR) + "/jobs/examples/demo.toml");
+  REQUIRE(in);
+  std::stringstream text;
+  text << in.rdbuf();
+  CHECK(text.str() == demo_job_text());
+  // the demo forks the small slips with the paper's protocol and amplitudes
+  const SweepJob demo = demo_job();
+  CHECK(demo.window_start == SweepJob::WindowStart::PreviousSlip);
+  CHECK(demo.alphas == std::vector<double>{0.02});
+  CHECK(demo.tau == 10.0);
+  CHECK(demo.beta == 0.2);
 }
 
 TEST_CASE("the protocol keys refuse bad values naming the key", "[protocol]") {

@@ -1,0 +1,147 @@
+#!/usr/bin/env bash
+# Regenerates every number and figure of docs/VALIDATION.md:
+#   bash docs/validation/run.sh            (NP=2 by default; NP=8 on a bigger machine)
+# Needs a built build/slipfork (bash jobs/quickstart.sh test builds it) and
+# python3-matplotlib, python3-numpy. Work files go to docs/validation/out/
+# (not committed; a rerun reuses the finished trajectories and results, so
+# only what is missing is computed), figures to docs/figures/, numbers to
+# docs/validation/out/summary.txt.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+bin="$root/build/slipfork"
+jobs="$root/docs/validation/jobs"
+figures="$root/docs/figures"
+out="$root/docs/validation/out"
+np=${NP:-2}
+mkdir -p "$out" "$figures"
+cd "$out"
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+start=$(date +%s)
+summary="$out/summary.txt"
+: > "$summary"
+say() { echo "$*" | tee -a "$summary"; }
+# SKIP_PLOTS=1 computes and prints the numbers only
+plot() { [ -n "${SKIP_PLOTS:-}" ] || python3 "$root/analysis/figures.py" --slipfork "$bin" "$@" | tee -a "$summary"; }
+sweep() { mpirun --oversubscribe -np "$np" "$bin" sweep "$1" > "${1%.toml}.table.csv" 2> "${1%.toml}.log"; }
+elapsed() { echo "$(( $(date +%s) - start )) s"; }
+
+# --- Fig. 1 and the slip sizes: scene `paper`, seed 1, driven to t = 5000
+[ -f paper_traj.h5 ] || "$bin" run --until 5000 --out paper_traj.h5 --snapshot-every 10 2> paper_traj.log
+"$bin" slips paper_traj.h5 > slips.csv
+"$bin" series paper_traj.h5 > series.csv
+say "## Fig. 1: scene paper, seed 1, t = 0 .. 5000 ($(elapsed))"
+python3 - <<'PY' | tee -a "$summary"
+import csv
+slips = list(csv.DictReader(open("slips.csv")))
+sizes = [float(s["size"]) for s in slips]
+series = list(csv.DictReader(open("series.csv")))
+W = [float(r["W"]) for r in series if float(r["t"]) > 1000]
+print(f"slips: {len(sizes)}; size < 0.1: {sum(s < 0.1 for s in sizes)}; 0.1-1: {sum(0.1 <= s < 1 for s in sizes)}; "
+      f">= 1: {sum(s >= 1 for s in sizes)}; largest {max(sizes):.4g}")
+print("slips of size >= 0.01: " + "; ".join(f"t_s {float(s['t_start']):.1f} size {float(s['size']):.3g}"
+                                            for s in slips if float(s["size"]) >= 0.01))
+print(f"mean W (t > 1000): {sum(W) / len(W):.4f}")
+PY
+plot stickslip paper_traj.h5 --from 3000 --to 5000 -o "$figures/fig1_stickslip.png"
+plot sizes paper_traj.h5 -o "$figures/slip_sizes.png"
+
+# --- Figs. 2-3: perturbed replicas over the same trajectory
+for job in fig2_pplus fig2d_single fig3_kinds; do
+  cp "$jobs/$job.toml" . && sweep "$job.toml"
+  say "## $job ($(elapsed)): resonance (slipfork resonance $job.h5)"
+  "$bin" resonance "$job.h5" | tee -a "$summary"
+  say "## $job: advance times, rule first (slipfork table $job.h5 --rule first)"
+  "$bin" table "$job.h5" --rule first | tee -a "$summary"
+done
+# omega_af of the paper scene from its mean W
+omega_af=$(python3 -c "
+import csv, math
+W = [float(r['W']) for r in csv.DictReader(open('series.csv')) if float(r['t']) > 1000]
+W = sum(W) / len(W); rho = 1000 / (20 * 5 * W)
+print(math.pi / W * math.sqrt(1350 / (6 * rho)))")
+say "omega_af = $omega_af (= $(python3 -c "print(round($omega_af / 3.141592653589793, 3))") pi)"
+plot responses fig2_pplus.h5 -o "$figures/fig2a_responses.png"
+plot profile fig2_pplus.h5 -o "$figures/fig2b_profile.png"
+plot advance fig2_pplus.h5 --rule first -o "$figures/fig2c_advance_first.png"
+plot advance fig2_pplus.h5 --rule stay -o "$figures/fig2c_advance_stay.png"
+plot advance fig2d_single.h5 --rule first -o "$figures/fig2d_single.png"
+plot resonance fig2_pplus.h5 --omega-af "$omega_af" -o "$figures/fig2_resonance.png"
+plot resonance fig3_kinds.h5 --omega-af "$omega_af" -o "$figures/fig3_resonance.png"
+plot advance fig3_kinds.h5 --rule first -o "$figures/fig3_advance.png"
+plot responses fig3_kinds.h5 --kind P- -o "$figures/fig3a_pminus.png"
+BIN="$bin" python3 - <<'PY' | tee -a "$summary"
+# Fig. 3a: P- against P+ at the same forks and frequencies (fig3 forks are every 8, fig2 every 4)
+import csv, subprocess, sys, os
+def curves(path):
+    out = subprocess.run([os.environ["BIN"], "table", path, "--curves"],
+                         capture_output=True, text=True, check=True).stdout.splitlines()
+    return {(r["slip"], r["omega"], r["t"], r["kind"]): float(r["response"]) for r in csv.DictReader(out)}
+plus, minus = curves("fig2_pplus.h5"), curves("fig3_kinds.h5")
+pairs = [(plus[(s, w, t, "P+")], v) for (s, w, t, k), v in minus.items() if k == "P-" and (s, w, t, "P+") in plus]
+if pairs:
+    above = sum(m > p for p, m in pairs)
+    print(f"Pi_- > Pi_+ at {above} of {len(pairs)} (fork, omega) pairs; mean Pi_+ {sum(p for p, _ in pairs) / len(pairs):.4g}, "
+          f"mean Pi_- {sum(m for _, m in pairs) / len(pairs):.4g}")
+PY
+
+# --- Figs. 4-5: relaxation spectra
+for job in fig5_relax fig4_map; do
+  cp "$jobs/$job.toml" . && sweep "$job.toml"
+done
+say "## Figs. 4-5 ($(elapsed))"
+plot spectra fig4_map.h5 --omega-af "$omega_af" --slips 3349.4,3611.9,4204.1 -o "$figures/fig4_spectra_map.png"
+plot spectra fig5_relax.h5 --omega-af "$omega_af" -o "$figures/fig5_spectra_slips.png"
+
+# --- Figs. 2e-f: omega_tr against k_n (dt scaled with the contact time) and W (N at the same Lx x Ly)
+# A job per point: the trajectory to the first slip after t = 900 (the loading phase, the fault
+# sticks), P+ trains forked 4 ... 24 before it, at 13 frequencies around the expected peak
+# 3 sqrt(k_n / 1350) (10 / W).
+scaling_job() {  # name kn dt n expected_omega
+  local grid
+  grid=$(python3 -c "print(', '.join(f'{$5 * f:.4g}' for f in [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4, 1.6, 2.0, 2.5]))")
+  cat > "$1.toml" <<JOB
+[trajectory]
+file = "$1_traj.h5"
+until = 1200.0
+snapshot_every = 10.0
+[scene]
+contact.kn = $2
+run.dt = $3
+grains.n = $4
+[slips]
+from = 900.0
+count = 1
+[forks]
+offsets = [4.0, 8.0, 12.0, 16.0, 20.0, 24.0]
+[pulses]
+omega = [$grid]
+kinds = ["P+"]
+tau = 10.0
+[output]
+file = "$1.h5"
+JOB
+}
+echo "series,kn,W,omega_tr,omega_tr_err,omega_af" > scaling.csv
+for point in "kn_0.25 337.5 0.01 1000 1.5 kn" "kn_1 1350 0.005 1000 3.0 kn,W" "kn_4 5400 0.0025 1000 6.0 kn" \
+             "kn_16 21600 0.00125 1000 12.0 kn" "N_500 1350 0.005 500 6.0 W" "N_2000 1350 0.005 2000 1.5 W"; do
+  read -r name kn dt n expected series <<< "$point"
+  scaling_job "$name" "$kn" "$dt" "$n" "$expected"
+  sweep "$name.toml"
+  "$bin" series "${name}_traj.h5" > "$name.series.csv"
+  "$bin" resonance "$name.h5" > "$name.resonance.csv"
+  python3 - "$name" "$kn" "$n" "$series" <<'PY' | tee -a scaling.csv
+import csv, math, sys
+name, kn, n, series = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+rows = list(csv.DictReader(open(name + ".series.csv")))
+W = [float(r["W"]) for r in rows if float(r["t"]) > 800]
+W = sum(W) / len(W)
+omega_af = math.pi / W * math.sqrt(kn / (6 * n / (20 * 5 * W)))
+r = next(csv.DictReader(open(name + ".resonance.csv")))
+for s in series.split(","):
+    print(f"{s},{kn},{W:.4f},{r['omega_tr']},{r['omega_tr_err']},{omega_af:.4f}")
+PY
+done
+say "## Figs. 2e-f ($(elapsed)): scaling.csv"
+cat scaling.csv >> "$summary"
+plot scaling scaling.csv -o "$figures/fig2ef_scaling.png"
+say "## wall time on $np ranks: $(elapsed)"
