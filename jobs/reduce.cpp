@@ -38,6 +38,15 @@ std::map<CurveKey, std::map<double, const ReplicaResult*>> curves_before_slips(c
   return curves;
 }
 
+// Every result in the order of the printed tables: slip, kind, shape, alpha, omega, t.
+std::vector<const ReplicaResult*> sorted_results(const ResultsContent& c) {
+  std::map<std::tuple<std::int64_t, int, int, double, double, double>, const ReplicaResult*> sorted;
+  for (const auto& r : c.results) sorted[{r.slip, r.kind, r.shape, r.alpha, r.omega, r.t}] = &r;
+  std::vector<const ReplicaResult*> out;
+  for (const auto& [key, r] : sorted) out.push_back(r);
+  return out;
+}
+
 std::string number(const std::optional<double>& v) {
   if (!v) return "";
   char text[32];
@@ -68,11 +77,9 @@ void write_advance_table(const ResultsContent& c, double beta, AdvanceRule rule,
 }
 
 void write_curves(const ResultsContent& c, std::ostream& out) {
-  std::map<std::tuple<std::int64_t, int, int, double, double, double>, const ReplicaResult*> sorted;
-  for (const auto& r : c.results) sorted[{r.slip, r.kind, r.shape, r.alpha, r.omega, r.t}] = &r;
   out << "slip,kind,shape,alpha,omega,t,dx,response\n";
   char line[256];
-  for (const auto& [key, r] : sorted) {
+  for (const ReplicaResult* r : sorted_results(c)) {
     std::snprintf(line, sizeof line, "%lld,%s,%.10g,%.10g,%.10g,%.10g,%.10g\n", static_cast<long long>(r->slip),
                   names(r->kind, r->shape).c_str(), r->alpha, r->omega, r->t, r->dx_top, r->response);
     out << line;
@@ -80,11 +87,9 @@ void write_curves(const ResultsContent& c, std::ostream& out) {
 }
 
 void write_profiles(const ResultsContent& c, std::ostream& out) {
-  std::map<std::tuple<std::int64_t, int, int, double, double, double>, const ReplicaResult*> sorted;
-  for (const auto& r : c.results) sorted[{r.slip, r.kind, r.shape, r.alpha, r.omega, r.t}] = &r;
   out << "slip,kind,shape,alpha,omega,t,z,dx,response\n";
   char line[256];
-  for (const auto& [key, r] : sorted)
+  for (const ReplicaResult* r : sorted_results(c))
     for (const auto& layer : r->layers) {
       std::snprintf(line, sizeof line, "%lld,%s,%.10g,%.10g,%.10g,%d,%.10g,%.10g\n", static_cast<long long>(r->slip),
                     names(r->kind, r->shape).c_str(), r->alpha, r->omega, r->t, layer.layer, layer.dx, layer.dx / r->norm);
