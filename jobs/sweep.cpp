@@ -307,7 +307,7 @@ class Master {
       }
       // a task that failed before is tried again: its old failure goes
       std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip.index && f.fork_step == fork_step; });
-      if (fork_step > driver_->engine().step_count()) deferred_.push_back(task);
+      if (fork_step > driver_->last_snapshot_step()) deferred_.push_back(task);
       else queue_.push_back(task);
     }
     write({});
@@ -316,14 +316,13 @@ class Master {
                  deferred_.empty() ? "" : (", " + std::to_string(deferred_.size()) + " after it wait for the drive").c_str());
   }
 
-  // Forks after a slip become tasks once the drive has passed them.
+  // Forks after a slip become tasks once a snapshot at or after them is on
+  // disk (a fork replays from the one before it and must not pass the last):
+  // the snapshot grid releases them, with no extra snapshot written.
   void release_deferred() {
-    const std::int64_t now = driver_->engine().step_count();
-    if (deferred_.empty() || std::none_of(deferred_.begin(), deferred_.end(), [&](const Task& t) { return t.fork_step <= now; }))
-      return;
-    driver_->snapshot_now();
+    const std::int64_t on_disk = driver_->last_snapshot_step();
     for (auto it = deferred_.begin(); it != deferred_.end();) {
-      if (it->fork_step <= now) {
+      if (it->fork_step <= on_disk) {
         queue_.push_back(*it);
         it = deferred_.erase(it);
       } else {
