@@ -38,7 +38,7 @@ case "${1:-}" in
     echo "# the resonance: slipfork resonance demo_results.h5"
     build/slipfork resonance demo_results.h5
     echo
-    python3 analysis/figures.py --slipfork build/slipfork advance demo_results.h5 -o demo_advance.png
+    /usr/bin/python3 analysis/figures.py advance demo_results.h5 -o demo_advance.png --slipfork build/slipfork
     ;;
   test)
     ctest --test-dir build --output-on-failure -j"$(nproc)"

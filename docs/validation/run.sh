@@ -21,7 +21,7 @@ summary="$out/summary.txt"
 : > "$summary"
 say() { echo "$*" | tee -a "$summary"; }
 # SKIP_PLOTS=1 computes and prints the numbers only
-plot() { [ -n "${SKIP_PLOTS:-}" ] || python3 "$root/analysis/figures.py" --slipfork "$bin" "$@" | tee -a "$summary"; }
+plot() { [ -n "${SKIP_PLOTS:-}" ] || /usr/bin/python3 "$root/analysis/figures.py" "$@" --slipfork "$bin" | tee -a "$summary"; }
 sweep() { mpirun --oversubscribe -np "$np" "$bin" sweep "$1" > "${1%.toml}.table.csv" 2> "${1%.toml}.log"; }
 elapsed() { echo "$(( $(date +%s) - start )) s"; }
 
