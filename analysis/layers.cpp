@@ -18,13 +18,13 @@ std::map<int, LayerMean> layer_means(const std::vector<double>& heights, const s
   return out;
 }
 
-std::vector<LayerDifference> layer_differences(const std::map<int, LayerMean>& perturbed,
-                                               const std::map<int, LayerMean>& reference) {
+std::vector<LayerDifference> layer_displacements(const std::vector<double>& perturbed_heights,
+                                                 const std::vector<double>& perturbed_x,
+                                                 const std::vector<double>& reference_x, double layer_thickness) {
+  std::vector<double> dx(perturbed_x.size());
+  for (std::size_t i = 0; i < dx.size(); ++i) dx[i] = perturbed_x[i] - reference_x.at(i);
   std::vector<LayerDifference> out;
-  for (const auto& [layer, mean] : perturbed) {
-    const auto it = reference.find(layer);
-    if (it != reference.end()) out.push_back({layer, mean.mean_x - it->second.mean_x});
-  }
+  for (const auto& [layer, mean] : layer_means(perturbed_heights, dx, layer_thickness)) out.push_back({layer, mean.mean_x});
   return out;
 }
 

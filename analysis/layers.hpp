@@ -20,8 +20,14 @@ struct LayerDifference {
   int layer;
   double dx;
 };
-// Delta x per layer present in both profiles, in increasing layer order.
-std::vector<LayerDifference> layer_differences(const std::map<int, LayerMean>& perturbed,
-                                               const std::map<int, LayerMean>& reference);
+// The paper's Delta x(t, z) = x_alpha(t + tau, z) - x_0(t + tau, z): the grains in layer z of the
+// perturbed replica (by its heights at t + tau), their mean x there minus THEIR mean x in the
+// reference. The same grains on both sides, so a grain near a layer boundary that the pulse moves
+// across it (heights shift by ~alpha P0 / k_n) changes the layer it is counted in, not the
+// difference; comparing the two replicas' own layer means instead adds ~ (x_grain - mean) / count
+// per such grain, several times the signal. Grain i is the same grain in all three vectors.
+std::vector<LayerDifference> layer_displacements(const std::vector<double>& perturbed_heights,
+                                                 const std::vector<double>& perturbed_x,
+                                                 const std::vector<double>& reference_x, double layer_thickness = 1.0);
 
 }  // namespace slipfork

@@ -28,14 +28,25 @@ void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& pe
   });
 }
 
-std::map<int, LayerMean> layer_profile(const Engine& engine) {
+namespace {
+
+// Heights above the bottom plate and x unwrapped across the periodic boundary, per grain.
+void grain_columns(const Engine& engine, std::vector<double>& heights, std::vector<double>& x_unwrapped) {
   const Particles& g = engine.particles();
   const double lx = engine.config().box.lx;
-  std::vector<double> heights(g.n_grains), x_unwrapped(g.n_grains);
+  heights.resize(g.n_grains);
+  x_unwrapped.resize(g.n_grains);
   for (int i = 0; i < g.n_grains; ++i) {
     heights[i] = g.z[i] - engine.bottom_height();
     x_unwrapped[i] = g.x[i] + lx * g.image_x[i];
   }
+}
+
+}  // namespace
+
+std::map<int, LayerMean> layer_profile(const Engine& engine) {
+  std::vector<double> heights, x_unwrapped;
+  grain_columns(engine, heights, x_unwrapped);
   return layer_means(heights, x_unwrapped);
 }
 
@@ -44,7 +55,10 @@ ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const 
   const std::int64_t steps = whole_steps(tau, engine.dt(), "--tau");
   if (perturbation && perturbation->alpha != 0.0) install_pulse(engine, fork, *perturbation);
   engine.run_steps(steps);
-  return {layer_profile(engine), engine.plate().X, engine.plate().Z, steps};
+  ReplicaEnd end{{}, engine.plate().X, engine.plate().Z, steps, {}, {}};
+  grain_columns(engine, end.heights, end.x_unwrapped);
+  end.layers = layer_means(end.heights, end.x_unwrapped);
+  return end;
 }
 
 const ReplicaEnd& ReferenceCache::get(const ForkPoint& fork, std::int64_t k, double tau) {
@@ -64,7 +78,7 @@ Response respond(const ForkPoint& fork, const Perturbation& p, ReferenceCache& c
   r.k = step_divisor(p.omega, fork.config.run.dt);
   const ReplicaEnd perturbed = run_replica(fork, r.k, p.tau, &p);
   const ReplicaEnd& reference = cache.get(fork, r.k, p.tau);
-  r.layers = layer_differences(perturbed.layers, reference.layers);
+  r.layers = layer_displacements(perturbed.heights, perturbed.x_unwrapped, reference.x_unwrapped);
   r.dX = perturbed.plate_X - reference.plate_X;
   r.dZ = perturbed.plate_Z - reference.plate_Z;
   r.normalisation = p.alpha * (is_pressure(p.kind) ? fork.config.load.p0 : fork.sigma);

@@ -24,11 +24,13 @@ void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& pe
 std::map<int, LayerMean> layer_profile(const Engine& engine);
 
 // What the response of a perturbed or reference replica needs at t + tau,
-// and nothing more: layer profiles and the top plate.
+// and nothing more: layer profiles, the top plate, and each grain's height
+// and unwrapped x (the layer response follows the same grains in both).
 struct ReplicaEnd {
   std::map<int, LayerMean> layers;
   double plate_X = 0, plate_Z = 0;
   std::int64_t steps = 0;
+  std::vector<double> heights, x_unwrapped;
 };
 // Perturbed when `perturbation` is given with alpha != 0; otherwise the
 // reference (an alpha = 0 replica evaluates no forcing at all, so it is the
@@ -49,7 +51,7 @@ class ReferenceCache {
 };
 
 struct Response {
-  std::vector<LayerDifference> layers;  // Delta x per layer z
+  std::vector<LayerDifference> layers;  // Delta x per layer z (layer_displacements)
   double dX = 0, dZ = 0;                // top plate
   double normalisation = 0;             // alpha P0 (P kinds) or alpha sigma(t) (sigma kinds)
   std::int64_t k = 1;                   // step divisor used

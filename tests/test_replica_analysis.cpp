@@ -231,16 +231,28 @@ TEST_CASE("layer z holds heights from z up to but not including z + 1: boundarie
   CHECK(straddle.at(1).mean_x == 16.5);
 }
 
-TEST_CASE("layer differences: perturbed minus reference, layers in both, in increasing order", "[replica]") {
-  const std::map<int, LayerMean> perturbed = {{3, {7.0, 2}}, {0, {1.5, 4}}, {1, {2.0, 5}}};
-  const std::map<int, LayerMean> reference = {{1, {1.25, 5}}, {2, {9.0, 3}}, {3, {6.5, 2}}};
-  const auto d = layer_differences(perturbed, reference);
+TEST_CASE("layer displacements follow the same grains: layers by the perturbed heights, x perturbed minus reference", "[replica]") {
+  // four grains; the perturbed replica moved grain 2 from just above z = 1 to just below it, and
+  // every grain by +0.5 in x (the values are exact in binary, so the means compare exactly)
+  const std::vector<double> perturbed_heights = {0.25, 0.75, std::nextafter(1.0, 0.0), 1.5};
+  const std::vector<double> reference_x = {1.0, 9.0, -3.0, 4.0};
+  const std::vector<double> perturbed_x = {1.5, 9.5, -2.5, 4.5};
+  const auto d = layer_displacements(perturbed_heights, perturbed_x, reference_x);
   REQUIRE(d.size() == 2);
-  CHECK(d[0].layer == 1);
-  CHECK(d[0].dx == 0.75);
-  CHECK(d[1].layer == 3);
+  CHECK(d[0].layer == 0);
+  CHECK(d[0].dx == 0.5);  // grains 0, 1 and 2: each moved by 0.5, whatever layer the reference had grain 2 in
+  CHECK(d[1].layer == 1);
   CHECK(d[1].dx == 0.5);
-  CHECK(layer_differences(perturbed, {}).empty());
+  // comparing each replica's own layer means would count grain 2 in layer 1 of the reference: its
+  // x = -3 there against 4 gives a spurious (4 - 0.5) / 2 ... = a different number entirely
+  const auto own_perturbed = layer_means(perturbed_heights, perturbed_x);
+  const auto own_reference = layer_means({0.25, 0.75, 1.0, 1.5}, reference_x);
+  CHECK(own_perturbed.at(1).mean_x - own_reference.at(1).mean_x != 0.5);
+  // identical replicas give exactly +0 in every layer
+  for (const auto& layer : layer_displacements(perturbed_heights, reference_x, reference_x)) CHECK(layer.dx == 0.0);
+  // layers with no grain of the perturbed replica are absent; a thinner layer splits them
+  CHECK(layer_displacements({0.25, 2.5}, {1.0, 2.0}, {0.0, 0.0}).size() == 2);
+  CHECK(layer_displacements(perturbed_heights, perturbed_x, reference_x, 0.5).size() == 3);
 }
 
 TEST_CASE("a replica's layer means use x + lx image_x, heights above the bottom plate", "[replica]") {

@@ -132,8 +132,11 @@ TEST_CASE("run_replica applies the load f(t_p - t) at each step's own time, at d
           heights[i] = g.z[i] - engine.bottom_height();
           x[i] = g.x[i] + lx * g.image_x[i];
         }
-        const ReplicaEnd by_hand{layer_means(heights, x), engine.plate().X, engine.plate().Z, steps};
-        const std::string report = end_divergence(run_replica(fork, k, tau, &p), by_hand);
+        const ReplicaEnd by_hand{layer_means(heights, x), engine.plate().X, engine.plate().Z, steps, heights, x};
+        const ReplicaEnd run = run_replica(fork, k, tau, &p);
+        const std::string report = end_divergence(run, by_hand);
+        CHECK(run.heights == heights);  // the grains' own columns, for the layer displacements
+        CHECK(run.x_unwrapped == x);
         INFO(report);
         CHECK(report.empty());
       }
