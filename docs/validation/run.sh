@@ -144,4 +144,8 @@ done
 say "## Figs. 2e-f ($(elapsed)): scaling.csv"
 cat scaling.csv >> "$summary"
 plot scaling scaling.csv -o "$figures/fig2ef_scaling.png"
+# --- the chosen values (issue item 6)
+NP=$np bash "$root/docs/validation/chosen_values.sh" > /dev/null
+say "## chosen values ($(elapsed)): chosen_values.csv"
+cat chosen_values.csv >> "$summary"
 say "## wall time on $np ranks: $(elapsed)"
