@@ -30,7 +30,7 @@ elapsed() { echo "$(( $(date +%s) - start )) s"; }
 "$bin" slips paper_traj.h5 > slips.csv
 "$bin" series paper_traj.h5 > series.csv
 say "## Fig. 1: scene paper, seed 1, t = 0 .. 5000 ($(elapsed))"
-python3 - <<'PY' | tee -a "$summary"
+/usr/bin/python3 - <<'PY' | tee -a "$summary"
 import csv
 slips = list(csv.DictReader(open("slips.csv")))
 sizes = [float(s["size"]) for s in slips]
@@ -41,6 +41,17 @@ print(f"slips: {len(sizes)}; size < 0.1: {sum(s < 0.1 for s in sizes)}; 0.1-1: {
 print("slips of size >= 0.01: " + "; ".join(f"t_s {float(s['t_start']):.1f} size {float(s['size']):.3g}"
                                             for s in slips if float(s["size"]) >= 0.01))
 print(f"mean W (t > 1000): {sum(W) / len(W):.4f}")
+# the creep at the start of every slip above 0.1 d: X(t_s + s) - X(t_s)
+t = [float(r["t"]) for r in series]
+X = [float(r["X"]) for r in series]
+import bisect
+def X_at(time):
+    return X[min(bisect.bisect_left(t, time), len(t) - 1)]
+for s in slips:
+    if float(s["size"]) >= 0.1:
+        ts = float(s["t_start"])
+        print(f"slip at t_s {ts:g} (size {float(s['size']):.3g}, duration {float(s['t_end']) - ts:.1f}): X(t_s + s) - X(t_s) = "
+              + ", ".join(f"{X_at(ts + d) - X_at(ts):.3g} at s = {d}" for d in (5, 10, 20, 40, 80)))
 PY
 plot stickslip paper_traj.h5 --from 3000 --to 5000 -o "$figures/fig1_stickslip.png"
 plot sizes paper_traj.h5 -o "$figures/slip_sizes.png"
@@ -54,12 +65,15 @@ for job in fig2_pplus fig2d_single fig3_kinds; do
   "$bin" table "$job.h5" --rule first | tee -a "$summary"
 done
 # omega_af of the paper scene from its mean W
-omega_af=$(python3 -c "
-import csv, math
-W = [float(r['W']) for r in csv.DictReader(open('series.csv')) if float(r['t']) > 1000]
-W = sum(W) / len(W); rho = 1000 / (20 * 5 * W)
-print(math.pi / W * math.sqrt(1350 / (6 * rho)))")
-say "omega_af = $omega_af (= $(python3 -c "print(round($omega_af / 3.141592653589793, 3))") pi)"
+omega_af=$(/usr/bin/python3 "$root/docs/validation/omega_af.py" series.csv --kn 1350 --n 1000 | cut -d' ' -f2)
+say "omega_af = $omega_af (= $(/usr/bin/python3 -c "print(round($omega_af / 3.141592653589793, 3))") pi)"
+# a longer replica sees the triggered large slip: Delta X_top at tau = 10, 40, 80 (fork 5 before t_s = 4321.3)
+for tau in 10 40 80; do
+  say "P+ omega 3.35 fork at 4316.3, tau $tau: Delta X_top = $("$bin" fork paper_traj.h5 --at 4316.3 --kind P+ --omega 3.35 --alpha 0.02 --tau $tau 2>/dev/null | awk -F, '$1 == "top" {print $2}')"
+done
+# the response grows towards t_s: Delta X_top at omega 3 at the first and last forks of each slip
+"$bin" table fig2_pplus.h5 --curves | awk -F, '$5 == 3 {if (!($1 in first)) first[$1] = $6 " " $7; last[$1] = $6 " " $7}
+  END {for (s in first) print "slip " s ": Delta X_top at omega 3: (t, dx) first fork " first[s] ", last fork " last[s]}' | sort | tee -a "$summary"
 plot responses fig2_pplus.h5 -o "$figures/fig2a_responses.png"
 plot profile fig2_pplus.h5 -o "$figures/fig2b_profile.png"
 plot advance fig2_pplus.h5 --rule first -o "$figures/fig2c_advance_first.png"
@@ -69,7 +83,7 @@ plot resonance fig2_pplus.h5 --omega-af "$omega_af" -o "$figures/fig2_resonance.
 plot resonance fig3_kinds.h5 --omega-af "$omega_af" -o "$figures/fig3_resonance.png"
 plot advance fig3_kinds.h5 --rule first -o "$figures/fig3_advance.png"
 plot responses fig3_kinds.h5 --kind P- -o "$figures/fig3a_pminus.png"
-BIN="$bin" python3 - <<'PY' | tee -a "$summary"
+BIN="$bin" /usr/bin/python3 - <<'PY' | tee -a "$summary"
 # Fig. 3a: P- against P+ at the same forks and frequencies (fig3 forks are every 8, fig2 every 4)
 import csv, subprocess, sys, os
 def curves(path):
@@ -90,26 +104,53 @@ for job in fig5_relax fig4_map; do
 done
 say "## Figs. 4-5 ($(elapsed))"
 plot spectra fig4_map.h5 --omega-af "$omega_af" --slips 3349.4,3611.9,4204.1 -o "$figures/fig4_spectra_map.png"
-plot spectra fig5_relax.h5 --omega-af "$omega_af" -o "$figures/fig5_spectra_slips.png"
+plot spectra fig5_relax.h5 --omega-af "$omega_af" --slips 3349.4,3611.9,4204.1 -o "$figures/fig5_spectra_slips.png"
+# Fig. 5: |C^(t, omega)| just before each slip (t_s - t <= 2), during its onset (t - t_s <= 10) and
+# after it (10 ... 20), against its mean well before (5 < t_s - t <= 30): mean and largest, at pi,
+# the measured omega_tr, omega_af and 2 pi
+BIN="$bin" OMEGA_AF="$omega_af" /usr/bin/python3 - <<'PY' | tee -a "$summary"
+import csv, math, os, subprocess
+binary = os.environ["BIN"]
+def rows(*args):
+    out = subprocess.run([binary, *args], capture_output=True, text=True, check=True).stdout.splitlines()
+    return list(csv.DictReader(out))
+starts = {}
+for line in open("fig5_relax.log"):
+    if "selected" in line and "t_s =" in line:
+        words = line.split()
+        starts[words[2]] = float(words[words.index("t_s") + 2])
+for name, omega in [("pi", math.pi), ("omega_tr 2.9", 2.9), ("omega_af", float(os.environ["OMEGA_AF"])), ("2 pi", 2 * math.pi)]:
+    parts = []
+    for slip, ts in sorted(starts.items()):
+        psd = [(float(r["t"]) - ts, float(r["psd"])) for r in rows("spectra", "fig5_relax.h5", "--omega", str(omega)) if r["slip"] == slip]
+        mean = lambda sel: sum(p for d, p in psd if sel(d)) / max(1, sum(1 for d, p in psd if sel(d)))
+        peak = lambda sel: max((p for d, p in psd if sel(d)), default=float("nan"))
+        far = mean(lambda d: -30 <= d < -5)
+        parts.append(f"t_s {ts:g}: mean/far {mean(lambda d: -2 <= d <= 0) / far:.2f} and max/far {peak(lambda d: -2 <= d <= 0) / far:.2f} "
+                     f"over t_s - 2 ... t_s, mean/far {mean(lambda d: 0 < d <= 10) / far:.2f} and max/far {peak(lambda d: 0 < d <= 10) / far:.2f} "
+                     f"over t_s ... t_s + 10, mean/far {mean(lambda d: 10 < d <= 20) / far:.2f} over t_s + 10 ... 20")
+    print(f"|C^| at {name} = {omega:.4g}: " + "; ".join(parts))
+PY
 
 # --- Figs. 2e-f: omega_tr against k_n (dt scaled with the contact time) and W (N at the same Lx x Ly)
-# A job per point: the trajectory to the first slip after t = 900 (the loading phase, the fault
-# sticks), P+ trains forked 4 ... 24 before it, at 13 frequencies around the expected peak
-# 3 sqrt(k_n / 1350) (10 / W).
+# A job per point: the trajectory to the first slip after t = 300 (the loading phase: the fault
+# sticks between micro-slips; stiffer grains slip less often, so a later start can find none
+# before t = 1500), P+ trains forked 4 ... 24 before it, at 13 frequencies around the expected
+# peak 3 sqrt(k_n / 1350) (10 / W).
 scaling_job() {  # name kn dt n expected_omega
   local grid
-  grid=$(python3 -c "print(', '.join(f'{$5 * f:.4g}' for f in [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4, 1.6, 2.0, 2.5]))")
+  grid=$(/usr/bin/python3 -c "print(', '.join(f'{$5 * f:.4g}' for f in [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4, 1.6, 2.0, 2.5]))")
   cat > "$1.toml" <<JOB
 [trajectory]
 file = "$1_traj.h5"
-until = 1200.0
+until = 1500.0
 snapshot_every = 10.0
 [scene]
 contact.kn = $2
 run.dt = $3
 grains.n = $4
 [slips]
-from = 900.0
+from = 300.0
 count = 1
 [forks]
 offsets = [4.0, 8.0, 12.0, 16.0, 20.0, 24.0]
@@ -129,14 +170,12 @@ for point in "kn_0.25 337.5 0.01 1000 1.5 kn" "kn_1 1350 0.005 1000 3.0 kn,W" "k
   sweep "$name.toml"
   "$bin" series "${name}_traj.h5" > "$name.series.csv"
   "$bin" resonance "$name.h5" > "$name.resonance.csv"
-  python3 - "$name" "$kn" "$n" "$series" <<'PY' | tee -a scaling.csv
-import csv, math, sys
-name, kn, n, series = sys.argv[1], float(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-rows = list(csv.DictReader(open(name + ".series.csv")))
-W = [float(r["W"]) for r in rows if float(r["t"]) > 800]
-W = sum(W) / len(W)
-omega_af = math.pi / W * math.sqrt(kn / (6 * n / (20 * 5 * W)))
-r = next(csv.DictReader(open(name + ".resonance.csv")))
+  read -r point_W point_omega_af <<< "$(/usr/bin/python3 "$root/docs/validation/omega_af.py" "$name.series.csv" --kn "$kn" --n "$n" --after 200)"
+  /usr/bin/python3 - "$name" "$kn" "$point_W" "$point_omega_af" "$series" <<'PY' | tee -a scaling.csv
+import csv, sys
+name, kn, W, omega_af, series = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), sys.argv[5]
+# no slip after t = 300 up to until: no row, no point (the CSV keeps its empty cells)
+r = next(csv.DictReader(open(name + ".resonance.csv")), {"omega_tr": "", "omega_tr_err": ""})
 for s in series.split(","):
     print(f"{s},{kn},{W:.4f},{r['omega_tr']},{r['omega_tr_err']},{omega_af:.4f}")
 PY
@@ -148,4 +187,28 @@ plot scaling scaling.csv -o "$figures/fig2ef_scaling.png"
 NP=$np bash "$root/docs/validation/chosen_values.sh" > /dev/null
 say "## chosen values ($(elapsed)): chosen_values.csv"
 cat chosen_values.csv >> "$summary"
+# the mode of a layer on a fixed bottom under a mass-loaded top: x tan x = N m / M_plate, x = omega W / c;
+# the wave speed c each plate mass implies, and the quarter- and half-wave frequencies it gives
+/usr/bin/python3 - <<'PY' | tee -a "$summary"
+import csv, math
+def root(mu):  # x tan x = mu on (0, pi/2), by bisection
+    lo, hi = 0.0, math.pi / 2
+    for _ in range(100):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if mid * math.tan(mid) < mu else (lo, mid)
+    return (lo + hi) / 2
+speeds = []
+for r in csv.DictReader(open("chosen_values.csv")):
+    if r["key"] != "plates.sphere_mass" or not r["omega_tr"]:
+        continue
+    plate = 100 * float(r["value"])  # 100 spheres per plate
+    x = root(1000 / plate)
+    c = float(r["omega_tr"]) * float(r["W"]) / x
+    speeds.append(c)
+    print(f"plate mass {plate:g}: x_1 = {x:.4f}, c = omega_tr W / x_1 = {c:.2f}")
+c = sum(speeds) / len(speeds)
+c_af = math.sqrt(1350 / 6)  # rho = 1 at W = 10
+print(f"mean c = {c:.2f} (spread {min(speeds):.2f} .. {max(speeds):.2f}); the paper's estimate sqrt(k_n / (6 d rho)) = {c_af:.2f}; "
+      f"modulus rho c^2 = {c * c:.0f} = k_n / {1350 / (c * c):.2f}")
+PY
 say "## wall time on $np ranks: $(elapsed)"

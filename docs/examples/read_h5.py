@@ -1,0 +1,88 @@
+#!/usr/bin/python3
+"""Read slipfork's HDF5 files with h5py (Debian: apt-get install python3-h5py python3-numpy).
+
+    /usr/bin/python3 docs/examples/read_h5.py traj.h5 [results.h5]
+
+The layout, as the C++ writers make it (engine/trajectory_file.cpp, engine/snapshot.cpp,
+jobs/results_file.cpp):
+
+trajectory (root attribute format = "slipfork-trajectory", format_version = 1)
+  attributes  config (the full configuration as TOML), snapshot_every, series_every (steps),
+              code_version; from_data, from_data_size, from_data_fnv1a when it was started
+              with `slipfork run --from-data FILE`
+  /series     step (int64), t, X, Z, V_x, X_a, sigma, W, kinetic_energy: one row every
+              series_every steps, t = step * dt
+  /scene      grain_radius, grain_mass, bottom_x/y/z, top_offset_x/y; attributes plate_radius,
+              top_mass
+  /snapshots/step_NNNNNNNNNNNN
+              grain arrays x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, image_x,
+              image_y, ...; plate = [X, Z, V_X, V_Z, F_X, F_Z, X_a(0), build_X, build_Z];
+              attributes step, checksum
+results (root attribute format = "slipfork-results", format_version = 2)
+  attributes  job (the job file's text), job_origin, dt
+  /results    one row per perturbed replica: slip, fork_step, t (fork time), kind, shape,
+              alpha, omega, tau, k, dx_top, dz_top, response, norm, layer_count
+  /layers     z, dx: the layer profiles of the rows, layer_count values per row, in row order
+  /relaxations slip, fork_step, t, window, every, lag_count; lag, C flattened likewise
+  /slips      index, t_start, t_end, size, window_start
+  /failed     slip, fork_step; attribute messages (one line per failed task)
+"""
+import sys
+
+import h5py
+import numpy as np
+
+SERIES = ["step", "t", "X", "Z", "V_x", "X_a", "sigma", "W", "kinetic_energy"]
+KINDS = ["P+", "P-", "sigma+", "sigma-"]  # /results/kind: 0 1 2 3
+SHAPES = ["train", "single", "sine"]      # /results/shape: 0 1 2
+
+
+def text(attribute):
+    """String attributes are fixed-length C strings: h5py returns bytes."""
+    return attribute.decode() if isinstance(attribute, bytes) else str(attribute)
+
+
+def read_trajectory(path):
+    with h5py.File(path, "r") as f:
+        assert text(f.attrs["format"]) == "slipfork-trajectory", path + ": not a slipfork trajectory"
+        print("configuration:")
+        print(text(f.attrs["config"]).rstrip())
+        if "from_data" in f.attrs:
+            print("from data file: %s (%d bytes, FNV-1a %016x)"
+                  % (text(f.attrs["from_data"]), f.attrs["from_data_size"], f.attrs["from_data_fnv1a"]))
+        series = {name: f["series"][name][()] for name in SERIES}
+        for name in SERIES:
+            print("series %s: %d values" % (name, len(series[name])))
+        print("mean W: %.17g" % np.mean(series["W"]))
+        names = sorted(f["snapshots"].keys())  # zero-padded step numbers: sorted by time
+        steps = [int(f["snapshots"][n].attrs["step"]) for n in names]
+        dt = series["t"][1] / series["step"][1] if len(series["t"]) > 1 else float("nan")
+        print("snapshots: %d" % len(names))
+        for name, step in zip(names, steps):
+            print("  %s t = %.10g" % (name, step * dt))
+        last = f["snapshots"][names[-1]]
+        positions = np.stack([last["x"][()], last["y"][()], last["z"][()]], axis=1)
+        print("last snapshot grain positions shape: %d %d" % positions.shape)
+        print("last snapshot plate X: %.17g" % last["plate"][0])
+
+
+def read_results(path):
+    with h5py.File(path, "r") as f:
+        assert text(f.attrs["format"]) == "slipfork-results", path + ": not slipfork results"
+        r = f["results"]
+        print("replicas: %d" % len(r["slip"]))
+        if len(r["slip"]):
+            kind = int(r["kind"][0])
+            print("first row: slip %d, fork time %.17g, kind %s, shape %s, omega %.17g, response %.17g"
+                  % (r["slip"][0], r["t"][0], KINDS[kind], SHAPES[int(r["shape"][0])], r["omega"][0],
+                     r["response"][0]))
+        print("slips: %d, relaxation replicas: %d, failed tasks: %d"
+              % (len(f["slips"]["index"]), len(f["relaxations"]["slip"]), len(f["failed"]["slip"])))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) not in (2, 3):
+        sys.exit(__doc__.split("\n\n")[1])
+    read_trajectory(sys.argv[1])
+    if len(sys.argv) == 3:
+        read_results(sys.argv[2])
