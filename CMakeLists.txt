@@ -36,6 +36,8 @@ add_library(slipfork_core STATIC
   engine/snapshot.cpp
   engine/trajectory_file.cpp
   engine/lammps_export.cpp
+  engine/lammps_import.cpp
+  engine/viewer_export.cpp
   analysis/slips.cpp
   analysis/advance_time.cpp
   analysis/layers.cpp

@@ -69,6 +69,8 @@ class Engine {
   const SceneGeometry& geometry() const { return geometry_; }
   const NeighbourList& neighbours() const { return list_; }
   const Config& config() const { return config_; }
+  // The contact law's parameters, as every step passes them (read-only).
+  const ContactParams& contact_params() const { return law_; }
   Rng& rng() { return rng_; }
   const PhaseTimes& times() const { return times_; }
 

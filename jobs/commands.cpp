@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -12,9 +13,11 @@
 
 #include "analysis/slips.hpp"
 #include "engine/lammps_export.hpp"
+#include "engine/lammps_import.hpp"
 #include "engine/prepare.hpp"
 #include "engine/snapshot.hpp"
 #include "engine/trajectory_file.hpp"
+#include "engine/viewer_export.hpp"
 #include "jobs/driver.hpp"
 #include "jobs/progress.hpp"
 #include "replica/fork.hpp"
@@ -32,14 +35,20 @@ bool file_exists(const std::string& path) {
 
 int run_command(const RunOptions& options) {
   if (!(options.until > 0)) throw InputError("--until must be > 0");
+  const bool from_data = !options.from_data.empty();
+  if (from_data && file_exists(options.out))
+    throw InputError(options.out + " exists: --from-data starts a new trajectory (it would not be a resume); write to a new "
+                     "--out, or resume " + options.out + " without --from-data");
   std::optional<Config> asked;
-  if (!options.config_path.empty() || !options.overrides.empty())
+  if (!options.config_path.empty() || !options.overrides.empty() || from_data)
     asked = load_config(options.config_path, options.overrides);
   else if (!file_exists(options.out))
     asked = load_config("", {});
   // the step grid is the configuration's: check --until before any file is made
   if (asked) whole_steps(options.until, asked->run.dt, "--until");
-  TrajectoryDriver driver({options.out, asked, options.snapshot_every, options.series_every});
+  DriverOptions driver_options{options.out, asked, options.snapshot_every, options.series_every, options.from_data, {}};
+  if (from_data) driver_options.given_keys = given_keys(options.config_path, options.overrides);
+  TrajectoryDriver driver(driver_options);
   Engine& engine = driver.engine();
   const Config& config = driver.config();
   const std::int64_t target = whole_steps(options.until, config.run.dt, "--until");
@@ -133,6 +142,19 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
   if (!(p.omega > 0)) throw InputError("--omega must be > 0");
   if (!(o.alpha >= 0)) throw InputError("--alpha must be >= 0");
   p.alpha = o.alpha;
+  // Frames: checked (and the prefix probed) before any work is done.
+  std::optional<FrameSequence> frames;
+  if (o.frames_every || !o.frames.empty()) {
+    if (!o.frames_every) throw InputError("--frames needs --frames-every K (steps between frames)");
+    if (o.frames.empty()) throw InputError("--frames-every needs --frames PREFIX (where the frames go)");
+    if (*o.frames_every < 1) throw InputError("--frames-every must be >= 1 step");
+    const ViewerFormat format = parse_viewer_format(o.frames_format, "--frames-format");
+    if (format == ViewerFormat::LammpsData)
+      throw InputError("--frames-format '" + o.frames_format + "': expected vtk or xyz");
+    frames.emplace(o.frames, format);
+  } else if (o.frames_format != "vtk" && o.frames_format != "xyz") {
+    throw InputError("--frames-format '" + o.frames_format + "': expected vtk or xyz");
+  }
   const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
   print_fork(fork);
   ReferenceCache cache;
@@ -140,6 +162,26 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
   std::fprintf(stderr, "%s %s, omega = %.6g (n = %.4g pulses over tau = %g), alpha = %g; step dt/%lld\n",
                kind_name(p.kind).c_str(), shape_name(p.shape).c_str(), p.omega, p.omega * p.tau / (2 * std::numbers::pi), p.tau,
                p.alpha, static_cast<long long>(r.k));
+  if (frames) {
+    // A second run of the perturbed replica, built exactly as run_replica
+    // builds it (replica_engine, whole_steps, install_pulse when alpha != 0,
+    // plain steps), that only writes frames: the response above never sees
+    // it, so the CSV is the same bytes with and without --frames. Frames at
+    // replica steps 0, K, 2K, ... <= tau / (dt / k).
+    Engine engine = replica_engine(fork, r.k);
+    const std::int64_t steps = whole_steps(p.tau, engine.dt(), "--tau");
+    if (p.alpha != 0.0) install_pulse(engine, fork, p);
+    const std::int64_t every = *o.frames_every;
+    frames->write(engine);
+    for (std::int64_t done = every; done <= steps; done += every) {
+      engine.run_steps(every);
+      frames->write(engine);
+    }
+    frames->finish();
+    std::fprintf(stderr, "wrote %zu frames (every %lld steps of dt/%lld) to %s_*%s\n", frames->frames(),
+                 static_cast<long long>(every), static_cast<long long>(r.k), o.frames.c_str(),
+                 o.frames_format == "xyz" ? ".xyz" : ".vtp (+ .pvd)");
+  }
   char line[128];
   out << "z,dx,response\n";
   // alpha = 0 (or sigma(t) = 0 for sigma kinds) has no normalised response: left empty
@@ -169,38 +211,84 @@ int relax_command(const RelaxOptions& o, std::ostream& out) {
   return 0;
 }
 
-int export_command(const ExportOptions& options) {
-  if (options.format != "lammps-data")
-    throw InputError("--format '" + options.format + "': expected lammps-data");
-  TrajectoryFile file(options.path);
+namespace {
+
+// The engine holding the snapshot at `step` (InputError when it is damaged).
+Engine snapshot_engine(const TrajectoryFile& file, const std::string& path, const SceneGeometry& geometry,
+                       std::int64_t step) {
   const Config& config = file.header().config;
-  const std::int64_t step = whole_steps(options.at, config.run.dt, "--at");
-  const auto steps = file.snapshot_steps();
-  if (!std::binary_search(steps.begin(), steps.end(), step)) {
-    std::ostringstream msg;
-    msg << options.path << ": no snapshot at t = " << options.at << " (snapshot times:";
-    for (const auto s : steps) msg << " " << static_cast<double>(s) * config.run.dt;
-    msg << ")";
-    throw InputError(msg.str());
-  }
   DynamicState state;
-  SceneGeometry geometry;
   try {
     state = file.snapshot(step);
-    geometry = file.geometry();
   } catch (const DamagedSnapshot& e) {
-    throw InputError(options.path + ": snapshot at t = " + std::to_string(options.at) + " is damaged (" + e.what() + ")");
+    std::ostringstream msg;
+    msg << path << ": snapshot at t = " << static_cast<double>(step) * config.run.dt << " is damaged (" << e.what() << ")";
+    throw InputError(msg.str());
   }
   Engine engine(config, geometry);
   engine.restore(state);
-  const std::string tmp = options.out + ".tmp";
-  {
-    std::ofstream out(tmp);
-    if (!out) throw InputError(options.out + ": cannot write the output file");
-    write_lammps_data(engine, out);
-    if (!out) throw InputError(options.out + ": writing failed");
+  return engine;
+}
+
+std::string snapshot_times(const std::vector<std::int64_t>& steps, double dt) {
+  std::ostringstream msg;
+  msg << "(snapshot times:";
+  for (const auto s : steps) msg << " " << static_cast<double>(s) * dt;
+  msg << ")";
+  return msg.str();
+}
+
+}  // namespace
+
+int export_command(const ExportOptions& options) {
+  const ViewerFormat format = parse_viewer_format(options.format, "--format");
+  const bool range = options.from.has_value() || options.to.has_value();
+  if (options.at && range) throw InputError("--at and --from/--to exclude each other: give one snapshot time or a range");
+  if (!options.at && !range) throw InputError("give --at T (one snapshot) or --from T1 --to T2 (a range)");
+  if (range && !(options.from && options.to)) throw InputError(options.from ? "--from needs --to" : "--to needs --from");
+  if (range && !(*options.from <= *options.to)) throw InputError("--from must be <= --to");
+  TrajectoryFile file(options.path);
+  const Config& config = file.header().config;
+  const double dt = config.run.dt;
+  const auto steps = file.snapshot_steps();
+  SceneGeometry geometry;
+  try {
+    geometry = file.geometry();
+  } catch (const DamagedSnapshot& e) {
+    throw InputError(options.path + ": the scene geometry is damaged (" + e.what() + ")");
   }
-  if (std::rename(tmp.c_str(), options.out.c_str()) != 0) throw InputError(options.out + ": cannot write the output file");
+
+  if (options.at) {
+    const std::int64_t step = whole_steps(*options.at, dt, "--at");
+    if (!std::binary_search(steps.begin(), steps.end(), step)) {
+      std::ostringstream msg;
+      msg << options.path << ": no snapshot at t = " << *options.at << " " << snapshot_times(steps, dt);
+      throw InputError(msg.str());
+    }
+    const Engine engine = snapshot_engine(file, options.path, geometry, step);
+    write_viewer_file(engine, format, options.out);
+    return 0;
+  }
+
+  // Every snapshot time in [T1, T2], to a rounding of the step grid.
+  const double slack = 1e-9 * dt;
+  std::vector<std::int64_t> selected;
+  for (const auto s : steps) {
+    const double t = static_cast<double>(s) * dt;
+    if (t >= *options.from - slack && t <= *options.to + slack) selected.push_back(s);
+  }
+  if (selected.empty()) {
+    std::ostringstream msg;
+    msg << options.path << ": no snapshot in [" << *options.from << ", " << *options.to << "] " << snapshot_times(steps, dt);
+    throw InputError(msg.str());
+  }
+  FrameSequence frames(options.out, format);
+  for (const auto s : selected) frames.write(snapshot_engine(file, options.path, geometry, s));
+  frames.finish();
+  std::fprintf(stderr, "wrote %zu frames, t = %g ... %g: %s ... %s%s\n", frames.frames(),
+               static_cast<double>(selected.front()) * dt, static_cast<double>(selected.back()) * dt,
+               frames.frame_path(0).c_str(), frames.frame_path(frames.frames() - 1).c_str(),
+               format == ViewerFormat::Vtk ? (" and " + frames.pvd_path()).c_str() : "");
   return 0;
 }
 

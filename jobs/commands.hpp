@@ -19,6 +19,8 @@ struct RunOptions {
   std::string out;
   std::optional<double> snapshot_every;  // time units
   std::optional<std::int64_t> series_every;  // steps
+  // A LAMMPS data file to start a new trajectory from (jobs/driver.hpp).
+  std::string from_data{};
 };
 int run_command(const RunOptions& options);
 
@@ -34,6 +36,12 @@ struct ForkOptions {
   std::optional<double> omega, pulses;
   double alpha = 0;
   double tau = 10;
+  // Optional frames of the perturbed replica: every `frames_every` steps
+  // (of the replica's dt / k) from the fork, as PREFIX_NNNNNN.vtp (+ .pvd)
+  // or .xyz. Side output only: the CSV is computed exactly as without it.
+  std::optional<std::int64_t> frames_every;
+  std::string frames;                // PREFIX
+  std::string frames_format = "vtk";  // vtk or xyz
 };
 // CSV z,dx,response: one row per layer, then `top` (the plate's Delta X) and
 // `dz_top` (its Delta Z).
@@ -48,9 +56,12 @@ struct RelaxOptions {
 // CSV lag,C.
 int relax_command(const RelaxOptions& options, std::ostream& out);
 
+// One snapshot (--at T, -o FILE) or every snapshot with T1 <= t <= T2
+// (--from T1 --to T2, -o PREFIX: PREFIX_000000.EXT, ... and, for vtk,
+// PREFIX.pvd). Formats: lammps-data, xyz (extended XYZ), vtk (.vtp).
 struct ExportOptions {
   std::string path;
-  double at = 0;
+  std::optional<double> at, from, to;
   std::string format;
   std::string out;
 };

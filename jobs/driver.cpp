@@ -8,6 +8,8 @@
 #include <limits>
 #include <sstream>
 
+#include "engine/hdf5_util.hpp"
+#include "engine/lammps_import.hpp"
 #include "engine/prepare.hpp"
 
 namespace slipfork {
@@ -38,6 +40,9 @@ TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options
   if (options.series_every && *options.series_every < 1) throw InputError("--series-every must be >= 1 step");
   struct stat st {};
   resumed_ = ::stat(path_.c_str(), &st) == 0;
+  if (resumed_ && !options.from_data.empty())
+    throw InputError(path_ + " exists: --from-data starts a new trajectory (it would not be a resume); write to a new --out, "
+                     "or resume " + path_ + " without --from-data");
   if (resumed_) {
     TrajectoryFile file(path_);
     const TrajectoryHeader& header = file.header();
@@ -56,6 +61,34 @@ TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options
     series_every_ = options.series_every.value_or(header.series_every);
     snapshot_every_ = options.snapshot_every ? std::max<std::int64_t>(1, std::llround(*options.snapshot_every / config_.run.dt))
                                              : header.snapshot_every;
+  } else if (!options.from_data.empty()) {
+    const LammpsData data = read_lammps_data(options.from_data);
+    config_ = config_for_data(data, options.config.value_or(load_config("", {})), options.given_keys);
+    print_stability(config_);
+    series_every_ = options.series_every.value_or(20);
+    snapshot_every_ = std::max<std::int64_t>(1, std::llround(options.snapshot_every.value_or(50.0) / config_.run.dt));
+    engine_.emplace(engine_from_data(data, config_));
+    std::fprintf(stderr, "from %s: %lld grains, %d + %d plate spheres, W = %.4f; t = 0 is the file's state\n",
+                 options.from_data.c_str(), static_cast<long long>(config_.grains.n), engine_->particles().n_bottom,
+                 engine_->particles().n_top, engine_->width());
+    const TrajectoryHeader header{config_, to_toml(config_), kTrajectoryFormatVersion, code_version(), snapshot_every_,
+                                  series_every_};
+    history_.record(*engine_);
+    // Made under another name, marked, then renamed: traj.h5 never exists
+    // without its from_data record.
+    const std::string fresh = path_ + ".new";
+    try {
+      TrajectoryFile::create(fresh, header, engine_->geometry(), history_, engine_->capture());
+      h5::write_atomically(fresh, true, [&](hid_t file) {
+        h5::write_string_attribute(file, "from_data", options.from_data);
+        h5::write_attribute<std::int64_t>(file, "from_data_size", static_cast<std::int64_t>(data.size));
+        h5::write_attribute<std::uint64_t>(file, "from_data_fnv1a", data.fnv1a);
+      });
+      if (std::rename(fresh.c_str(), path_.c_str()) != 0) throw InputError(path_ + ": cannot write the trajectory file");
+    } catch (...) {
+      std::remove(fresh.c_str());
+      throw;
+    }
   } else {
     config_ = options.config.value_or(load_config("", {}));
     print_stability(config_);

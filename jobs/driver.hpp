@@ -4,6 +4,7 @@
 #pragma once
 #include <cstdint>
 #include <optional>
+#include <set>
 #include <string>
 
 #include "engine/engine.hpp"
@@ -21,6 +22,16 @@ struct DriverOptions {
   std::optional<Config> config;
   std::optional<double> snapshot_every;      // time units (default 50)
   std::optional<std::int64_t> series_every;  // steps (default 20)
+  // A LAMMPS data file (engine/lammps_import.hpp): the new trajectory starts
+  // from its state at t = 0 instead of the preparation; `path` must not exist
+  // (InputError: it would not be a resume). grains.n, plates.diameter and
+  // plates.sphere_mass come from the file; `given_keys` (the keys set by
+  // --config/--set) among them must agree with it. The file records where it
+  // came from in root attributes: `from_data` (the data file's path as
+  // given), `from_data_size` (int64, bytes) and `from_data_fnv1a` (uint64,
+  // FNV-1a 64 over its bytes).
+  std::string from_data{};
+  std::set<std::string> given_keys{};
 };
 
 struct SeriesSample {

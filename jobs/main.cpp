@@ -25,6 +25,10 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--out", run.out, "trajectory file (resumed when it exists)")->required();
   run_cmd->add_option("--snapshot-every", run.snapshot_every, "time between exact snapshots (default 50)");
   run_cmd->add_option("--series-every", run.series_every, "steps between time-series rows (default 20)");
+  run_cmd->add_option("--from-data", run.from_data,
+                      "start a new trajectory from this LAMMPS data file (slipfork's export convention) instead of the "
+                      "preparation")
+      ->check(CLI::ExistingFile);
 
   std::string slips_path;
   std::optional<double> threshold;
@@ -50,6 +54,9 @@ int main(int argc, char** argv) {
   fork_cmd->add_option("--pulses", fork.pulses, "number of pulses over tau (omega = 2 pi n / tau)");
   fork_cmd->add_option("--alpha", fork.alpha, "amplitude relative to P0 or sigma(t)")->required();
   fork_cmd->add_option("--tau", fork.tau, "duration of the replica (default 10)");
+  fork_cmd->add_option("--frames-every", fork.frames_every, "write a frame of the perturbed replica every K of its steps");
+  fork_cmd->add_option("--frames", fork.frames, "frame prefix: PREFIX_000000.vtp ... and PREFIX.pvd (or .xyz)");
+  fork_cmd->add_option("--frames-format", fork.frames_format, "frame format: vtk (default) or xyz");
 
   RelaxOptions relax;
   auto* relax_cmd = app.add_subcommand("relax", "a relaxation replica at time T: CSV lag,C of the velocity correlation");
@@ -92,9 +99,11 @@ int main(int argc, char** argv) {
   ExportOptions exp;
   auto* export_cmd = app.add_subcommand("export", "the state at a snapshot time as another program's input");
   export_cmd->add_option("trajectory", exp.path, "trajectory file")->required();
-  export_cmd->add_option("--at", exp.at, "snapshot time")->required();
-  export_cmd->add_option("--format", exp.format, "output format: lammps-data")->required();
-  export_cmd->add_option("-o", exp.out, "output file")->required();
+  export_cmd->add_option("--at", exp.at, "snapshot time");
+  export_cmd->add_option("--from", exp.from, "first time of a range: every snapshot in [--from, --to]");
+  export_cmd->add_option("--to", exp.to, "last time of a range");
+  export_cmd->add_option("--format", exp.format, "output format: lammps-data, xyz (extended XYZ) or vtk (.vtp)")->required();
+  export_cmd->add_option("-o", exp.out, "output file (--at) or prefix of the numbered files (--from/--to)")->required();
 
   // CLI11 would only say a subcommand is required; name the word instead.
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });

@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake libeigen3-dev libhdf5-dev libopenmpi-dev openmpi-bin libcli11-dev catch2
-          libtomlplusplus-dev libfftw3-dev pkg-config)
+          libtomlplusplus-dev libfftw3-dev pkg-config python3-h5py python3-numpy)
 # the demo's figure: Debian's matplotlib and numpy
 if [ "${1:-}" = run ]; then packages+=(python3-matplotlib python3-numpy); fi
 missing=()

@@ -95,7 +95,7 @@ TEST_CASE("bad input against an existing file exits 2 and leaves the file untouc
       {"info of a missing file", "info " + (dir / "nothing.h5").string(), "nothing.h5"},
       {"slips with a negative threshold", "slips " + traj + " --threshold -1", "--threshold"},
       {"export at a time with no snapshot", "export " + traj + " --at 0.25 --format lammps-data -o " + (dir / "x.data").string(), "no snapshot at t = 0.25"},
-      {"export in an unknown format", "export " + traj + " --at 0.5 --format xyz -o " + (dir / "x.data").string(), "--format"},
+      {"export in an unknown format", "export " + traj + " --at 0.5 --format pdb -o " + (dir / "x.data").string(), "--format"},
       {"an unknown subcommand", "frobnicate", "frobnicate"},
   };
   for (const Case& c : cases) {
