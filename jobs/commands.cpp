@@ -142,6 +142,7 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
   if (!(p.omega > 0)) throw InputError("--omega must be > 0");
   if (!(o.alpha >= 0)) throw InputError("--alpha must be >= 0");
   p.alpha = o.alpha;
+  check_amplitude(p, "--alpha");
   // Frames: checked (and the prefix probed) before any work is done.
   std::optional<FrameSequence> frames;
   if (o.frames_every || !o.frames.empty()) {

@@ -71,7 +71,11 @@ class Reader {
       if (!fallback) fail(name, "is missing");
       return *fallback;
     }
-    if (node->is_floating_point()) return *node->value_exact<double>();
+    if (node->is_floating_point()) {
+      const double v = *node->value_exact<double>();
+      if (!std::isfinite(v)) fail(name, "must be a finite number (not inf or nan)");
+      return v;
+    }
     if (node->is_integer()) return static_cast<double>(*node->value_exact<std::int64_t>());
     fail(name, "must be a number");
   }
@@ -101,6 +105,7 @@ class Reader {
       if (item.is_floating_point()) out.push_back(*item.value_exact<double>());
       else if (item.is_integer()) out.push_back(static_cast<double>(*item.value_exact<std::int64_t>()));
       else fail(sec + "." + key, "must be a list of numbers");
+      if (!std::isfinite(out.back())) fail(sec + "." + key, "must be a list of finite numbers (not inf or nan)");
     }
     return out;
   }
@@ -156,6 +161,7 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   const toml::table& traj = *r.section("trajectory", true);
   r.only(traj, "trajectory", {"file", "until", "snapshot_every", "series_every"});
   job.trajectory = r.string(traj, "trajectory", "file", std::nullopt);
+  require(!job.trajectory.empty(), r, "trajectory.file", "must not be empty");
   job.until = r.number(traj, "trajectory", "until", std::nullopt);
   require(job.until > 0, r, "trajectory.until", "must be > 0");
   if (traj.get("snapshot_every")) {
@@ -289,6 +295,19 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   for (const double a : job.alphas) require(a >= 0, r, "pulses.alpha", "must all be >= 0");
   require(!job.kinds.empty(), r, "pulses.kinds", "must not be empty");
   require(!job.shapes.empty(), r, "pulses.shapes", "must not be empty");
+  for (const auto kind : job.kinds)
+    for (const auto shape : job.shapes)
+      for (const double alpha : job.alphas) {
+        Perturbation p;
+        p.kind = kind;
+        p.shape = shape;
+        p.alpha = alpha;
+        try {
+          check_amplitude(p, "alpha");
+        } catch (const InputError& e) {
+          r.fail("pulses.alpha", std::string("is too large: ") + e.what());
+        }
+      }
   }
 
   if (const toml::table* reduce = r.section("reduce", false)) {
@@ -303,6 +322,7 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   const toml::table& output = *r.section("output", true);
   r.only(output, "output", {"file"});
   job.results = r.string(output, "output", "file", std::nullopt);
+  require(!job.results.empty(), r, "output.file", "must not be empty");
   require(job.results != job.trajectory, r, "output.file", "must differ from trajectory.file");
   return job;
 }

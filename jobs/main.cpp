@@ -68,6 +68,8 @@ int main(int argc, char** argv) {
   std::string job_path;
   auto* sweep_cmd = app.add_subcommand("sweep", "run (or continue) a sweep job under mpirun; the built-in demo without a job file");
   sweep_cmd->add_option("job", job_path, "job file (TOML)");
+  bool sweep_dry_run = false;
+  sweep_cmd->add_flag("--dry-run", sweep_dry_run, "check the job and print its size (replicas, replica steps, CPU time); create nothing");
 
   TableOptions table;
   auto* table_cmd = app.add_subcommand("table", "advance times of a sweep: CSV slip,t_s,size,kind,shape,alpha,omega,dt_a,note");
@@ -126,7 +128,7 @@ int main(int argc, char** argv) {
     if (*series_cmd) return series_command(series_path, std::cout);
     if (*export_cmd) return export_command(exp);
     if (*fork_cmd) return fork_command(fork, std::cout);
-    if (*sweep_cmd) return sweep_command(job_path, std::cout);
+    if (*sweep_cmd) return sweep_command(job_path, std::cout, sweep_dry_run);
     if (*table_cmd) return table_command(table, std::cout);
     if (*resonance_cmd) return resonance_command(resonance_path, resonance_curve, std::cout);
     if (*spectra_cmd) return spectra_command(spectra_path, spectra_omega, std::cout);

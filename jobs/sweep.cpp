@@ -212,13 +212,6 @@ class Master {
       for (const auto& slip : stored.slips) stored_slips_[slip.index] = slip;
       results_exist_ = true;
     }
-    // tau and the relaxation window must be whole steps of dt (tau of every
-    // dt / k): check them before any file is made
-    const double dt = job.scene ? job.scene->run.dt
-                                : (exists(job.trajectory) ? TrajectoryFile(job.trajectory).header().config.run.dt
-                                                          : load_config("", {}).run.dt);
-    if (!job.omegas.empty()) whole_steps(job.tau, dt, job.origin + ": key 'pulses.tau'");
-    if (job.relax) whole_steps(job.relax->window, dt, job.origin + ": key 'relax.window'");
     driver_.emplace(DriverOptions{job.trajectory, job.scene, job.snapshot_every, job.series_every});
     dt_ = driver_->config().run.dt;
     target_ = std::max<std::int64_t>(driver_->engine().step_count(), std::llround(job.until / dt_));
@@ -472,9 +465,61 @@ void worker(const SweepJob& job) {
   }
 }
 
+// The scene a job runs: its [scene], else the trajectory file's own, else the defaults.
+Config job_scene(const SweepJob& job) {
+  if (job.scene) return *job.scene;
+  return exists(job.trajectory) ? TrajectoryFile(job.trajectory).header().config : load_config("", {});
+}
+
+// tau and the relaxation window must be whole steps of dt (tau of every dt / k).
+void check_step_grid(const SweepJob& job, double dt) {
+  if (!job.omegas.empty()) whole_steps(job.tau, dt, job.origin + ": key 'pulses.tau'");
+  if (job.relax) whole_steps(job.relax->window, dt, job.origin + ": key 'relax.window'");
+}
+
+// What the job will compute, printed before anything starts (a job of 1e8
+// frequencies should not start without a word): replicas per fork, forks per
+// slip, slips, replica steps, and the CPU time at the rate the README
+// measures (20000 steps/s of the 1000-grain scene on one core).
+void print_job_size(const SweepJob& job, const Config& scene) {
+  const double dt = scene.run.dt, base = job.tau / dt;
+  double perturbed_steps = 0;
+  std::set<std::int64_t> divisors;
+  for (const double omega : job.omegas) {
+    const std::int64_t k = step_divisor(omega, dt);
+    divisors.insert(k);
+    perturbed_steps += base * static_cast<double>(k) * static_cast<double>(job.kinds.size() * job.shapes.size() * job.alphas.size());
+  }
+  double per_fork = perturbed_steps + (job.relax ? job.relax->window / dt : 0.0);
+  for (const auto k : divisors) per_fork += base * static_cast<double>(k);  // one reference per divisor
+  std::optional<std::size_t> forks;
+  if (job.window_start == SweepJob::WindowStart::Offsets) forks = job.offsets.size();
+  else if (job.window) forks = static_cast<std::size_t>(std::floor(*job.window / job.spacing + 1e-9));
+  if (forks && job.after > 0) *forks += static_cast<std::size_t>(std::floor(job.after / job.spacing + 1e-9)) + 1;
+  std::optional<std::size_t> slips;
+  if (job.count > 0) slips = static_cast<std::size_t>(job.count);
+  if (!job.times.empty()) slips = std::min(job.times.size(), slips.value_or(job.times.size()));
+  std::fprintf(stderr, "sweep: %zu replicas per fork (%zu frequencies x %zu kinds x %zu shapes x %zu alphas%s), %.4g replica steps per fork",
+               replicas_per_fork(job), job.omegas.size(), job.kinds.size(), job.shapes.size(), job.alphas.size(),
+               job.relax ? " + 1 relaxation" : "", per_fork);
+  if (forks && slips) {
+    const double steps = per_fork * static_cast<double>(*forks * *slips);
+    const double cpu = steps * static_cast<double>(scene.grains.n) / 2.0e7;
+    std::fprintf(stderr, "; at most %zu forks per slip x %zu slips: %.4g replica steps, ~%s of CPU time\n", *forks, *slips, steps,
+                 format_duration(cpu).c_str());
+  } else {
+    std::fprintf(stderr, "; %s forks per slip, %s slips (known once the trajectory is driven)\n",
+                 forks ? std::to_string(*forks).c_str() : "the window since the previous slip sets the",
+                 slips ? std::to_string(*slips).c_str() : "every selected slip up to trajectory.until:");
+  }
+  for (const double alpha : job.alphas)
+    if (alpha > 0.05)
+      std::fprintf(stderr, "sweep: warning: pulses.alpha = %g is outside the linear regime (alpha < 0.05, SPEC)\n", alpha);
+}
+
 }  // namespace
 
-int sweep_command(const std::string& job_path, std::ostream& out) {
+int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) {
   MPI_Init(nullptr, nullptr);
   int rank = 0, ranks = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
@@ -487,7 +532,11 @@ int sweep_command(const std::string& job_path, std::ostream& out) {
       std::optional<Master> master;
       int ok = 0;
       try {
-        master.emplace(job, ranks);
+        // checked and sized before any file is made
+        const Config scene = job_scene(job);
+        check_step_grid(job, scene.run.dt);
+        print_job_size(job, scene);
+        if (!dry_run) master.emplace(job, ranks);
         ok = 1;
       } catch (...) {
         MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);
@@ -495,17 +544,17 @@ int sweep_command(const std::string& job_path, std::ostream& out) {
       }
       MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);
       try {
-        code = master->run();
+        if (master) code = master->run();
       } catch (const std::exception& e) {
         // the workers wait for tasks: only an abort ends them now
         std::fprintf(stderr, "slipfork: %s\n", e.what());
         MPI_Abort(MPI_COMM_WORLD, dynamic_cast<const InputError*>(&e) ? 2 : 3);
       }
-      if (code == 0) write_advance_table(read_results(job.results), job.beta, job.rule, out);
+      if (code == 0 && master) write_advance_table(read_results(job.results), job.beta, job.rule, out);
     } else {
       int ok = 0;
       MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);
-      if (ok) worker(job);
+      if (ok && !dry_run) worker(job);
       else code = 2;
     }
   } catch (const InputError& e) {

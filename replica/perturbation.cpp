@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "engine/config.hpp"
@@ -64,6 +65,20 @@ void pulse_force(const Perturbation& p, double s, double p0, double sigma_fork, 
   const double load = kind_sign(p.kind) * p.alpha * waveform(p.shape, p.omega, s);
   if (is_pressure(p.kind)) fz -= load * p0 * area;
   else fx += load * sigma_fork * area;
+}
+
+double lowest_normal_load(const Perturbation& p) {
+  const bool lowers = p.kind == PulseKind::PressureMinus || (p.kind == PulseKind::PressurePlus && p.shape == PulseShape::Sine);
+  return lowers ? 1.0 - p.alpha : 1.0;
+}
+
+void check_amplitude(const Perturbation& p, const std::string& what) {
+  if (lowest_normal_load(p) > 0) return;
+  char message[256];
+  std::snprintf(message, sizeof message,
+                "%s = %g with %s %s turns the normal load to %g P0 (it must stay > 0: expected alpha < 1)", what.c_str(), p.alpha,
+                kind_name(p.kind).c_str(), shape_name(p.shape).c_str(), lowest_normal_load(p));
+  throw InputError(message);
 }
 
 std::int64_t step_divisor(double omega, double dt) {

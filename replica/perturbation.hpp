@@ -38,6 +38,14 @@ double waveform(PulseShape shape, double omega, double s);
 // direction the drive spring pulls.
 void pulse_force(const Perturbation& p, double s, double p0, double sigma_fork, double area, double& fx, double& fz);
 
+// The lowest normal load a perturbation reaches, in units of P0: 1 - alpha
+// for P- (any shape) and for a P+ sine, 1 for the others (P+ trains only add
+// pressure; sigma kinds leave it alone).
+double lowest_normal_load(const Perturbation& p);
+// InputError naming `what` when the normal load would reach zero or turn
+// negative (alpha >= 1 for P- or a P+ sine): the plate would be pulled off.
+void check_amplitude(const Perturbation& p, const std::string& what);
+
 // The smallest whole k with period 2 pi / omega >= 20 (dt / k): the step
 // divisor that resolves the pulse.
 std::int64_t step_divisor(double omega, double dt);

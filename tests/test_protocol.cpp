@@ -404,3 +404,25 @@ TEST_CASE("a sweep of relaxation replicas only needs no pulses section", "[proto
   }
   fs::remove_all(dir);
 }
+
+TEST_CASE("a sweep prints its size before it starts, and --dry-run creates nothing", "[protocol][sweep]") {
+  JobSpec job = protocol_job();
+  job.pulses = "omega = [3.0, 30.0]\nkinds = [\"P+\", \"P-\"]\nalpha = [0.02, 0.08]\ntau = 2.0\n";
+  const fs::path dir = scratch_dir("protocol_dry_run");
+  write_text(dir / "job.toml", job.text());
+  const Outcome dry = slipfork_in(dir, "sweep job.toml --dry-run");
+  INFO(dry.err);
+  CHECK(dry.code == 0);
+  CHECK(dry.out.empty());
+  // 2 omegas x 2 kinds x 2 alphas + 1 relaxation; at most 3 / 0.5 = 6 forks before and 3 from t_s on
+  CHECK(dry.err.find("9 replicas per fork (2 frequencies x 2 kinds x 1 shapes x 2 alphas + 1 relaxation)") != std::string::npos);
+  CHECK(dry.err.find("at most 9 forks per slip x 2 slips") != std::string::npos);
+  CHECK(dry.err.find("pulses.alpha = 0.08 is outside the linear regime") != std::string::npos);
+  CHECK(h5_files_in(dir).empty());
+  CHECK_FALSE(fs::exists(dir / "results.h5.lock"));
+  // the real run prints the same size first
+  const Outcome run = sweep_in(dir);
+  REQUIRE(run.code == 0);
+  CHECK(run.err.rfind(dry.err.substr(0, dry.err.find('\n')), 0) != std::string::npos);
+  fs::remove_all(dir);
+}

@@ -393,6 +393,17 @@ TEST_CASE("a malformed job file exits 2 with a message naming the key or section
   cases.push_back({"a bad scene key", "grains.n", with([](JobSpec& j) { j.scene = "grains.n = -5\n"; })});
   cases.push_back({"output onto the trajectory", "output.file", with([](JobSpec& j) { j.output = "file = \"traj.h5\"\n"; })});
   cases.push_back({"invalid TOML", "not valid TOML", with([](JobSpec& j) { j.extra = "[slips\nmin_size = = 1\n"; })});
+  cases.push_back({"an empty output file name", "output.file", with([](JobSpec& j) { j.output = "file = \"\"\n"; })});
+  cases.push_back({"an empty trajectory file name", "trajectory.file",
+                   with([](JobSpec& j) { j.trajectory = "file = \"\"\nuntil = 60.0\n"; })});
+  cases.push_back({"an infinite fork window", "forks.window", with([](JobSpec& j) { j.forks = "window = inf\nspacing = 0.5\n"; })});
+  cases.push_back({"a frequency that is not a number", "pulses.omega",
+                   with([](JobSpec& j) { j.pulses = "omega = [3.0, nan]\ntau = 2.0\n"; })});
+  // a load that would turn negative: P- lowers it by alpha P0 at every pulse, a P+ sine half the time
+  cases.push_back({"P- with alpha = 1.5", "pulses.alpha",
+                   with([](JobSpec& j) { j.pulses = "omega = [3.0]\nkinds = [\"P-\"]\nalpha = [1.5]\ntau = 2.0\n"; })});
+  cases.push_back({"a P+ sine with alpha = 1", "pulses.alpha",
+                   with([](JobSpec& j) { j.pulses = "omega = [3.0]\nshapes = [\"sine\"]\nalpha = [1.0]\ntau = 2.0\n"; })});
   cases.push_back({"a missing job file", "missing.toml", "", "missing.toml"});
   cases.push_back({"a directory as job file", "cannot read", "", "dir.toml"});
 
