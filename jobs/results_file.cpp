@@ -2,6 +2,9 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
+#include <stdexcept>
+
 #include "engine/config.hpp"
 #include "engine/hdf5_util.hpp"
 #include "engine/trajectory_file.hpp"
@@ -139,19 +142,97 @@ void write_slips(hid_t file, const std::vector<SlipRecord>& slips) {
   h5::write_vector(g, "window_start", window_start);
 }
 
+// A list of strings as one attribute `name` (their concatenation) and a
+// dataset `name_length`: any text round-trips, newlines included.
+void write_strings(hid_t group, const std::string& name, const std::vector<std::string>& strings) {
+  std::string all;
+  std::vector<std::int64_t> lengths;
+  for (const auto& text : strings) {
+    all += text;
+    lengths.push_back(static_cast<std::int64_t>(text.size()));
+  }
+  if (h5::exists(group, name + "_length")) H5Ldelete(group, (name + "_length").c_str(), H5P_DEFAULT);
+  h5::write_vector(group, name + "_length", lengths);
+  h5::write_string_attribute(group, name, all);
+}
+
+std::vector<std::string> read_strings(hid_t group, const std::string& name) {
+  const auto lengths = h5::read_vector<std::int64_t>(group, name + "_length");
+  const std::string all = h5::read_string_attribute(group, name);
+  std::vector<std::string> out;
+  std::size_t at = 0;
+  for (const auto length : lengths) {
+    if (length < 0 || at + static_cast<std::size_t>(length) > all.size()) throw std::out_of_range(name);
+    out.push_back(all.substr(at, static_cast<std::size_t>(length)));
+    at += static_cast<std::size_t>(length);
+  }
+  return out;
+}
+
 void write_failed(hid_t file, const std::vector<FailedTask>& failed) {
   if (h5::exists(file, "failed")) H5Ldelete(file, "failed", H5P_DEFAULT);
   Handle g = h5::create_group(file, "failed");
   std::vector<std::int64_t> slip, step;
-  std::string messages;
+  std::vector<std::string> messages;
   for (const auto& f : failed) {
     slip.push_back(f.slip);
     step.push_back(f.fork_step);
-    messages += f.message + "\n";
+    messages.push_back(f.message);
   }
   h5::write_vector(g, "slip", slip);
   h5::write_vector(g, "fork_step", step);
-  h5::write_string_attribute(g, "messages", messages);
+  write_strings(g, "messages", messages);
+}
+
+// Who computed each row: a table of "slipfork VERSION on HOST" strings and,
+// per row of /results and /relaxations, an int32 `provenance` index into it
+// (-1: not recorded, rows from before the column existed). Created for the
+// rows a file already holds.
+void create_provenance(hid_t file) {
+  if (h5::exists(file, "provenance")) return;
+  Handle table = h5::create_group(file, "provenance");
+  write_strings(table, "computed_by", {});
+  for (const char* group : {"results", "relaxations"}) {
+    Handle g = h5::open_group(file, group);
+    const std::size_t rows = h5::read_vector<std::int64_t>(g, "slip").size();
+    h5::create_extendible<std::int32_t>(g, "provenance");
+    h5::append_vector(g, "provenance", std::vector<std::int32_t>(rows, -1));
+  }
+}
+
+// Appends the provenance indices of new rows, adding their strings to the table.
+template <class Row>
+void append_provenance(hid_t file, const char* group, const std::vector<Row>& rows) {
+  if (rows.empty()) return;
+  Handle table = h5::open_group(file, "provenance");
+  std::vector<std::string> known = read_strings(table, "computed_by");
+  std::vector<std::int32_t> index;
+  for (const auto& r : rows) {
+    if (r.computed_by.empty()) {
+      index.push_back(-1);
+      continue;
+    }
+    auto it = std::find(known.begin(), known.end(), r.computed_by);
+    if (it == known.end()) it = known.insert(known.end(), r.computed_by);
+    index.push_back(static_cast<std::int32_t>(it - known.begin()));
+  }
+  write_strings(table, "computed_by", known);
+  Handle g = h5::open_group(file, group);
+  h5::append_vector(g, "provenance", index);
+}
+
+// Fills computed_by from the provenance columns, when the file has them.
+template <class Row>
+void read_provenance(hid_t file, const char* group, std::vector<Row>& rows) {
+  if (!h5::exists(file, "provenance")) return;
+  Handle table = h5::open_group(file, "provenance");
+  const std::vector<std::string> known = read_strings(table, "computed_by");
+  Handle g = h5::open_group(file, group);
+  const auto index = h5::read_vector<std::int32_t>(g, "provenance");
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const std::int32_t i = index.at(k);
+    if (i >= 0) rows[k].computed_by = known.at(static_cast<std::size_t>(i));
+  }
 }
 
 }  // namespace
@@ -213,12 +294,21 @@ ResultsContent read_results(const std::string& path) {
     Handle failed = h5::open_group(file, "failed");
     const auto fslip = h5::read_vector<std::int64_t>(failed, "slip");
     const auto fstep = h5::read_vector<std::int64_t>(failed, "fork_step");
-    const std::string messages = h5::read_string_attribute(failed, "messages");
-    std::size_t pos = 0;
-    for (std::size_t k = 0; k < fslip.size(); ++k) {
-      const auto end = messages.find('\n', pos);
-      c.failed.push_back({fslip[k], fstep[k], messages.substr(pos, end - pos)});
-      pos = end == std::string::npos ? messages.size() : end + 1;
+    if (h5::exists(failed, "messages_length")) {
+      const auto messages = read_strings(failed, "messages");
+      for (std::size_t k = 0; k < fslip.size(); ++k) c.failed.push_back({fslip[k], fstep[k], messages.at(k)});
+    } else {  // files before the lengths: one message per line
+      const std::string messages = h5::read_string_attribute(failed, "messages");
+      std::size_t pos = 0;
+      for (std::size_t k = 0; k < fslip.size(); ++k) {
+        const auto end = messages.find('\n', pos);
+        c.failed.push_back({fslip[k], fstep[k], messages.substr(pos, end - pos)});
+        pos = end == std::string::npos ? messages.size() : end + 1;
+      }
+    }
+    if (version >= 2) {
+      read_provenance(file, "results", c.results);
+      read_provenance(file, "relaxations", c.relaxations);
     }
   } catch (const h5::Error& e) {
     throw InputError(path + ": not slipfork sweep results (" + e.what() + ")");
@@ -239,6 +329,9 @@ void write_results(const std::string& path, bool exists, const std::string& job_
       create_columns<ReplicaResult>(results, result_columns);
     }
     if (!exists || h5::read_attribute<std::int32_t>(file, "format_version") < 2) create_version_2_parts(file);
+    create_provenance(file);
+    append_provenance(file, "results", new_results);
+    append_provenance(file, "relaxations", new_relaxations);
     h5::write_attribute<std::int32_t>(file, "format_version", kResultsFormatVersion);
     h5::write_string_attribute(file, "job", job_text);
     h5::write_string_attribute(file, "job_origin", job_origin);

@@ -32,6 +32,7 @@ struct ReplicaResult {
   double dx_top = 0, dz_top = 0, response = 0;
   double norm = NAN;                     // alpha P0 or alpha sigma(t): response = dx / norm
   std::vector<LayerDifference> layers;   // Delta x per layer z (empty in version-1 files)
+  std::string computed_by;               // "slipfork VERSION on HOST" (empty when not recorded)
 };
 
 // One relaxation replica: C(t, t + s) at the lags s.
@@ -41,11 +42,12 @@ struct RelaxResult {
   double window = 0;
   std::int64_t every = 0;  // steps between lags
   std::vector<double> lag, C;
+  std::string computed_by;  // as ReplicaResult
 };
 
 struct FailedTask {
   std::int64_t slip = 0, fork_step = 0;
-  std::string message;
+  std::string message;  // any text, newlines included
 };
 
 struct ResultsContent {

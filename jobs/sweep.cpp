@@ -183,7 +183,7 @@ TaskResult run_task(const SweepJob& job, const Task& task) {
   if (task.relax) {
     const Relaxation r = relax(fork, job.relax->window, job.relax->every);
     out.replica_steps += job.relax->window / fork.config.run.dt;
-    out.relaxations.push_back({task.slip, task.fork_step, fork.time, job.relax->window, job.relax->every, r.lag, r.C});
+    out.relaxations.push_back({task.slip, task.fork_step, fork.time, job.relax->window, job.relax->every, r.lag, r.C, {}});
   }
   return out;
 }
@@ -195,7 +195,8 @@ bool exists(const std::string& path) {
 
 class Master {
  public:
-  Master(const SweepJob& job, int ranks) : job_(job), ranks_(ranks), lock_(job.results) {
+  Master(const SweepJob& job, std::vector<std::string> computed_by)
+      : job_(job), ranks_(static_cast<int>(computed_by.size())), computed_by_(std::move(computed_by)), lock_(job.results) {
     // Refuse a conflicting job before anything is touched.
     if (exists(job.results)) {
       const ResultsContent stored = read_results(job.results);
@@ -346,12 +347,20 @@ class Master {
     results_exist_ = true;
   }
 
+  // Each row records the code and host of the rank that computed it.
+  TaskResult& stamp(TaskResult& result, int rank) const {
+    for (auto& r : result.rows) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
+    for (auto& r : result.relaxations) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
+    return result;
+  }
+
   void run_locally() {
     started_tasks();
     const Task task = queue_.front();
     queue_.pop_front();
     try {
-      record(run_task(job_, task));
+      TaskResult result = run_task(job_, task);
+      record(stamp(result, 0));
     } catch (const std::exception& e) {
       failed_.push_back({task.slip, task.fork_step, e.what()});
       ++tasks_done_;
@@ -389,7 +398,8 @@ class Master {
           std::vector<double> buffer(static_cast<std::size_t>(length));
           MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
           if (status.MPI_TAG == kResult) {
-            record(decode_result(buffer));
+            TaskResult result = decode_result(buffer);
+            record(stamp(result, source));
             --in_flight_;
           }
         }
@@ -422,6 +432,7 @@ class Master {
 
   const SweepJob& job_;
   int ranks_;
+  std::vector<std::string> computed_by_;  // "slipfork VERSION on HOST" of each rank
   FileLock lock_;
   std::optional<TrajectoryDriver> driver_;
   std::optional<SlipDetector> detector_;
@@ -524,6 +535,18 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) 
   int rank = 0, ranks = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  // every rank's code version and host, for the provenance of its rows
+  constexpr int kIdentity = 512;
+  std::vector<char> identity(kIdentity, '\0'), identities(rank == 0 ? static_cast<std::size_t>(kIdentity * ranks) : 0);
+  {
+    char host[MPI_MAX_PROCESSOR_NAME] = "";
+    int length = 0;
+    MPI_Get_processor_name(host, &length);
+    std::snprintf(identity.data(), kIdentity, "slipfork %s on %s", code_version().c_str(), host);
+  }
+  MPI_Gather(identity.data(), kIdentity, MPI_CHAR, identities.data(), kIdentity, MPI_CHAR, 0, MPI_COMM_WORLD);
+  std::vector<std::string> computed_by;
+  for (int r = 0; rank == 0 && r < ranks; ++r) computed_by.emplace_back(&identities[static_cast<std::size_t>(r * kIdentity)]);
   int code = 0;
   try {
     // Every rank reads the job (it is small); rank 0 alone checks files.
@@ -536,7 +559,7 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) 
         const Config scene = job_scene(job);
         check_step_grid(job, scene.run.dt);
         print_job_size(job, scene);
-        if (!dry_run) master.emplace(job, ranks);
+        if (!dry_run) master.emplace(job, computed_by);
         ok = 1;
       } catch (...) {
         MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);

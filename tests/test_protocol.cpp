@@ -239,6 +239,7 @@ TEST_CASE("the protocol keys refuse bad values naming the key", "[protocol]") {
 // bytes whatever the rank count.
 
 #include "analysis/spectrum.hpp"
+#include "engine/trajectory_file.hpp"
 #include "scenes.hpp"
 #include "sweep_helpers.hpp"
 
@@ -328,6 +329,12 @@ TEST_CASE("a protocol sweep: windows from the previous slip, forks after it, rel
   for (const auto& r : c.results) {
     CHECK_FALSE(r.layers.empty());
     CHECK(r.norm == Approx(0.02));  // alpha P0
+  }
+  // and every row who computed it, from 1 process and from 2
+  const std::string ours = "slipfork " + code_version() + " on ";
+  for (const ResultsContent* content : {&p1.content, &p2.content}) {
+    for (const auto& r : content->results) CHECK(r.computed_by.rfind(ours, 0) == 0);
+    for (const auto& r : content->relaxations) CHECK(r.computed_by.rfind(ours, 0) == 0);
   }
   const StatusNumbers st = parse_status(p1.status);
   CHECK(st.tasks_expected == static_cast<long>(forks));
@@ -424,5 +431,28 @@ TEST_CASE("a sweep prints its size before it starts, and --dry-run creates nothi
   const Outcome run = sweep_in(dir);
   REQUIRE(run.code == 0);
   CHECK(run.err.rfind(dry.err.substr(0, dry.err.find('\n')), 0) != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("failure messages and provenance round-trip through the results file, newlines and all", "[protocol]") {
+  const fs::path dir = scratch_dir("protocol_messages");
+  const std::string path = (dir / "r.h5").string();
+  const std::vector<FailedTask> failed{{1, 100, "first line\nsecond line, with a comma\n"}, {2, 200, ""}, {3, 300, "\n\n"}};
+  ReplicaResult a, b;
+  a.slip = 1, a.fork_step = 100, a.computed_by = "slipfork 0.1.0 on node-a";
+  b.slip = 1, b.fork_step = 104, b.computed_by = "slipfork 0.1.0 on node-b\n(a host name is text too)";
+  RelaxResult relax;
+  relax.slip = 1, relax.fork_step = 100, relax.lag = {0.0, 0.05}, relax.C = {1.0, 0.5}, relax.computed_by = a.computed_by;
+  write_results(path, false, "job", "origin", 0.005, {}, {a}, {}, failed);
+  write_results(path, true, "job", "origin", 0.005, {}, {b, ReplicaResult{}}, {relax}, failed);
+  const ResultsContent c = read_results(path);
+  REQUIRE(c.failed.size() == failed.size());
+  for (std::size_t k = 0; k < failed.size(); ++k) CHECK(c.failed[k].message == failed[k].message);
+  REQUIRE(c.results.size() == 3);
+  CHECK(c.results[0].computed_by == a.computed_by);
+  CHECK(c.results[1].computed_by == b.computed_by);
+  CHECK(c.results[2].computed_by.empty());  // not recorded
+  REQUIRE(c.relaxations.size() == 1);
+  CHECK(c.relaxations[0].computed_by == a.computed_by);
   fs::remove_all(dir);
 }

@@ -25,7 +25,11 @@ results (root attribute format = "slipfork-results", format_version = 2)
   /layers     z, dx: the layer profiles of the rows, layer_count values per row, in row order
   /relaxations slip, fork_step, t, window, every, lag_count; lag, C flattened likewise
   /slips      index, t_start, t_end, size, window_start
-  /failed     slip, fork_step; attribute messages (one line per failed task)
+  /failed     slip, fork_step; attribute messages (the messages concatenated) and dataset
+              messages_length (their lengths: any text, newlines included)
+  /provenance attribute computed_by and dataset computed_by_length: the strings "slipfork
+              VERSION on HOST"; /results/provenance and /relaxations/provenance index them per
+              row (-1: not recorded)
 """
 import sys
 
