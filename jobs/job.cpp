@@ -367,6 +367,15 @@ std::vector<std::int64_t> fork_steps(const SweepJob& job, double t_s, double win
   return {steps.begin(), steps.end()};
 }
 
+void adopt_stored_omegas(std::vector<double>& omegas, const std::vector<double>& stored) {
+  for (double& omega : omegas)
+    for (const double s : stored)
+      if (s != omega && std::fabs(s - omega) <= 1e-12 * std::fabs(omega)) {
+        omega = s;
+        break;
+      }
+}
+
 std::size_t replicas_per_fork(const SweepJob& job) {
   return job.kinds.size() * job.shapes.size() * job.alphas.size() * job.omegas.size() + (job.relax ? 1 : 0);
 }

@@ -75,6 +75,11 @@ std::vector<std::int64_t> fork_steps(const SweepJob& job, double t_s, double win
 // before it (of at least forks.previous_min_size; 0 when there is none).
 // NaN for explicit offsets.
 double fork_window_start(const SweepJob& job, double t_s, double previous_slip_end);
+// Each omega within a relative 1e-12 of a stored one becomes the stored one:
+// a job resumed on a host whose C library rounds std::pow (pulses.pulses) or
+// a decimal conversion differently by an ulp still matches the replicas it
+// finished, instead of recomputing them under a twin frequency.
+void adopt_stored_omegas(std::vector<double>& omegas, const std::vector<double>& stored);
 // Replicas per fork time: perturbed ones (kinds x shapes x alphas x
 // frequencies) plus one relaxation replica when [relax] is given.
 std::size_t replicas_per_fork(const SweepJob& job);

@@ -207,6 +207,9 @@ class Master {
         throw InputError(job.origin + ": conflicts with the results stored in " + job.results + " (keys " + keys +
                          "); change them back, or write to a new output.file");
       }
+      std::vector<double> stored_omegas;
+      for (const auto& r : stored.results) stored_omegas.push_back(r.omega);
+      adopt_stored_omegas(job_.omegas, stored_omegas);
       for (const auto& r : stored.results) done_.insert(key_of(r));
       for (const auto& r : stored.relaxations) relax_done_.insert(key_of(r));
       failed_ = stored.failed;
@@ -430,7 +433,7 @@ class Master {
                  driving() ? "after driving" : format_duration(per_task * static_cast<double>(left)).c_str());
   }
 
-  const SweepJob& job_;
+  SweepJob job_;  // the job, its omegas those of the stored results they match (adopt_stored_omegas)
   int ranks_;
   std::vector<std::string> computed_by_;  // "slipfork VERSION on HOST" of each rank
   FileLock lock_;

@@ -456,3 +456,33 @@ TEST_CASE("failure messages and provenance round-trip through the results file, 
   CHECK(c.relaxations[0].computed_by == a.computed_by);
   fs::remove_all(dir);
 }
+
+TEST_CASE("a job resumed where std::pow rounds an omega differently by an ulp adopts the stored omega", "[protocol]") {
+  std::vector<double> omegas{0.6283185307179586, 1.0, 3.0};
+  const std::vector<double> stored{std::nextafter(0.6283185307179586, 1.0), 2.9999999, 1.0};
+  adopt_stored_omegas(omegas, stored);
+  CHECK(omegas[0] == stored[0]);  // one ulp apart: the stored value
+  CHECK(omegas[1] == 1.0);
+  CHECK(omegas[2] == 3.0);        // 3e-8 relative: another frequency
+}
+
+TEST_CASE("a resumed sweep matches stored replicas whose omegas differ by an ulp, and computes none again", "[protocol][sweep]") {
+  const JobSpec job;  // omegas from pulses.pulses (std::pow)
+  const fs::path dir = scratch_dir("protocol_ulp");
+  write_text(dir / "job.toml", job.text());
+  REQUIRE(sweep_in(dir).code == 0);
+  const std::string path = (dir / "results.h5").string();
+  ResultsContent c = read_results(path);
+  // the same results as another C library would have keyed them: every omega one ulp up
+  for (auto& r : c.results) r.omega = std::nextafter(r.omega, 1e300);
+  fs::remove(path);
+  write_results(path, false, c.job_text, c.job_origin, c.dt, c.slips, c.results, c.relaxations, c.failed);
+  const std::string table = slipfork_in(dir, "table results.h5").out;
+  const Outcome again = sweep_in(dir);
+  INFO(again.err);
+  REQUIRE(again.code == 0);
+  const ResultsContent after = read_results(path);
+  CHECK(after.results.size() == c.results.size());  // nothing recomputed
+  CHECK(slipfork_in(dir, "table results.h5").out == table);
+  fs::remove_all(dir);
+}
