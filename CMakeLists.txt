@@ -49,6 +49,7 @@ add_library(slipfork_core STATIC
   replica/replica.cpp
   jobs/commands.cpp
   jobs/driver.cpp
+  jobs/file_lock.cpp
   jobs/job.cpp
   jobs/results_file.cpp
   jobs/sweep.cpp
