@@ -14,6 +14,13 @@ struct InputError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The file system refused a write (disk full, quota, read-only, missing
+// directory): exit code 4, the message names the file and the cause, and
+// the file keeps its last complete version.
+struct IoError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 struct Config {
   std::int64_t seed = 1;  // every random choice of the preparation comes from it
   struct {

@@ -2,14 +2,23 @@
 
 #include <fcntl.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
+
+#include "engine/config.hpp"
 
 namespace slipfork::h5 {
 namespace {
+
+// Thrown by the steps of a write: what failed, with errno's cause.
+struct WriteFailure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
 
 std::string system_error(const std::string& what, const std::string& path) {
   return path + ": cannot " + what + ": " + std::strerror(errno);
@@ -17,18 +26,23 @@ std::string system_error(const std::string& what, const std::string& path) {
 
 void fsync_path(const std::string& path, int flags) {
   const int fd = ::open(path.c_str(), flags);
-  if (fd < 0) throw std::runtime_error(system_error("open for sync", path));
-  ::fsync(fd);
+  if (fd < 0) throw WriteFailure(system_error("open for sync", path));
+  const bool synced = ::fsync(fd) == 0;
+  const int cause = errno;
   ::close(fd);
+  errno = cause;
+  if (!synced) throw WriteFailure(system_error("sync", path));
 }
 
 void copy_file(const std::string& from, const std::string& to) {
   const int in = ::open(from.c_str(), O_RDONLY);
-  if (in < 0) throw std::runtime_error(system_error("read", from));
+  if (in < 0) throw WriteFailure(system_error("read", from));
   const int out = ::open(to.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   if (out < 0) {
+    const int cause = errno;
     ::close(in);
-    throw std::runtime_error(system_error("create", to));
+    errno = cause;
+    throw WriteFailure(system_error("create", to));
   }
   struct stat st {};
   ::fstat(in, &st);
@@ -37,42 +51,83 @@ void copy_file(const std::string& from, const std::string& to) {
   // the file system can); fall back to read/write elsewhere.
   while (left > 0) {
     const ssize_t n = ::copy_file_range(in, nullptr, out, nullptr, static_cast<std::size_t>(left), 0);
+    if (n < 0 && errno != EXDEV && errno != EINVAL && errno != ENOSYS && errno != EOPNOTSUPP) left = -left;  // a real failure
     if (n <= 0) break;
     left -= n;
   }
+  bool failed = left < 0;
   if (left > 0) {
     ::lseek(in, st.st_size - left, SEEK_SET);
     ::lseek(out, st.st_size - left, SEEK_SET);
     std::vector<char> buf(1 << 20);
     ssize_t n;
     while ((n = ::read(in, buf.data(), buf.size())) > 0)
-      if (::write(out, buf.data(), static_cast<std::size_t>(n)) != n) break;
+      if (::write(out, buf.data(), static_cast<std::size_t>(n)) != n) {
+        failed = true;
+        break;
+      }
+    failed = failed || n < 0;
   }
+  const int cause = errno;
   ::close(in);
-  ::close(out);
+  failed = ::close(out) != 0 || failed;
+  if (failed) {
+    if (errno == 0) errno = cause;
+    throw WriteFailure(system_error("write", to));
+  }
+}
+
+// The cause of a failed write: errno when the failing call set one, else the
+// state of the file system holding `path` (a full disk shows in statvfs).
+std::string cause_of_failure(int saved_errno, const std::string& path) {
+  if (saved_errno != 0) return std::strerror(saved_errno);
+  struct statvfs fs {};
+  const auto slash = path.rfind('/');
+  if (::statvfs(slash == std::string::npos ? "." : path.substr(0, slash + 1).c_str(), &fs) == 0 && fs.f_bavail == 0)
+    return std::strerror(ENOSPC);
+  return "the write failed";
 }
 
 }  // namespace
 
 void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify) {
   const std::string tmp = path + ".tmp";
-  {
-    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "create file access list");
-    // the 1.8 format and later: object headers carry checksums
-    H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST);
-    Handle file;
-    if (from_existing) {
-      copy_file(path, tmp);
-      file = Handle(H5Fopen(tmp.c_str(), H5F_ACC_RDWR, fapl), H5Fclose, "open " + tmp);
-    } else {
-      file = Handle(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose, "create " + tmp);
+  QuietErrors quiet;  // our own message names the file and the cause; HDF5's stack says no more
+  try {
+    errno = 0;
+    {
+      Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "create file access list");
+      // the 1.8 format and later: object headers carry checksums
+      H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST);
+      Handle file;
+      if (from_existing) {
+        copy_file(path, tmp);
+        file = Handle(H5Fopen(tmp.c_str(), H5F_ACC_RDWR, fapl), H5Fclose, "open " + tmp);
+      } else {
+        file = Handle(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose, "create " + tmp);
+      }
+      modify(file);
+      // HDF5 caches writes: a full disk shows here, not in the calls of `modify`
+      if (H5Fflush(file, H5F_SCOPE_GLOBAL) < 0) throw WriteFailure("HDF5: cannot flush " + tmp);
+      if (H5Fclose(file.release()) < 0) throw WriteFailure("HDF5: cannot close " + tmp);
     }
-    modify(file);
+    fsync_path(tmp, O_RDONLY);
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) throw WriteFailure(system_error("rename onto", path));
+  } catch (const InputError&) {
+    ::unlink(tmp.c_str());
+    throw;
+  } catch (const std::exception& e) {
+    const std::string cause = cause_of_failure(errno, tmp);
+    ::unlink(tmp.c_str());
+    throw IoError(path + ": cannot be written (" + cause + "); it keeps its last complete version");
   }
-  fsync_path(tmp, O_RDONLY);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error(system_error("rename onto", path));
+  // the rename is durable once the directory is synced
   const auto slash = path.rfind('/');
-  fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+  try {
+    fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+  } catch (const WriteFailure& e) {
+    throw IoError(std::string(e.what()) + " (the new version of " + path + " may not survive a power loss)");
+  }
 }
 
 Handle open_group(hid_t parent, const std::string& name) {

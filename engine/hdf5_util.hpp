@@ -35,6 +35,12 @@ class Handle {
     if (id_ >= 0) closer_(id_);
   }
   hid_t get() const { return id_; }
+  // Gives the id up without closing it (to close it with a checked call).
+  hid_t release() {
+    const hid_t id = id_;
+    id_ = -1;
+    return id;
+  }
   operator hid_t() const { return id_; }
 
  private:
@@ -68,7 +74,9 @@ hid_t native_type() {
 // Applies `modify` to a copy of the file (or to a new file when
 // from_existing is false) and renames the copy over it, after an fsync:
 // readers, and a kill at any moment, see either the old or the new
-// complete version.
+// complete version. Every write, flush, fsync, close and rename is checked:
+// on a failure the copy is removed and IoError names the file and the cause
+// (engine/config.hpp); the file keeps its last complete version.
 void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify);
 
 Handle open_group(hid_t parent, const std::string& name);

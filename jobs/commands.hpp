@@ -1,5 +1,6 @@
 // The slipfork subcommands. Each returns the process exit code: 0 done,
-// 2 bad input (InputError), 3 the simulation became unphysical.
+// 2 bad input (InputError), 3 the simulation became unphysical, 4 a write
+// the file system refused (IoError).
 #pragma once
 #include <cstdint>
 #include <optional>
@@ -11,6 +12,7 @@ namespace slipfork {
 
 constexpr int kExitBadInput = 2;
 constexpr int kExitUnphysical = 3;
+constexpr int kExitIo = 4;  // the file system refused a write (IoError)
 
 struct RunOptions {
   std::string config_path;

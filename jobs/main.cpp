@@ -1,5 +1,6 @@
 // slipfork: the command line.
 #include <CLI/CLI.hpp>
+#include <hdf5.h>
 
 #include <algorithm>
 #include <iostream>
@@ -13,6 +14,10 @@
 using namespace slipfork;
 
 int main(int argc, char** argv) {
+  // No HDF5 clean-up at exit: every file is closed by its handle, and after
+  // a write the disk refused, HDF5's exit-time close of the failed file
+  // crashes (the error has been reported; the copy is already removed).
+  H5dont_atexit();
   CLI::App app{"slipfork: driven granular fault trajectories and their perturbed replicas"};
   app.set_version_flag("--version", code_version());
   app.require_subcommand(1);
@@ -140,6 +145,9 @@ int main(int argc, char** argv) {
   } catch (const SimulationError& e) {
     std::cerr << "slipfork: " << e.what() << "\n";
     return kExitUnphysical;
+  } catch (const IoError& e) {
+    std::cerr << "slipfork: " << e.what() << "\n";
+    return kExitIo;
   } catch (const std::exception& e) {
     std::cerr << "slipfork: internal error: " << e.what() << "\n";
     return 1;

@@ -574,7 +574,7 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) 
       } catch (const std::exception& e) {
         // the workers wait for tasks: only an abort ends them now
         std::fprintf(stderr, "slipfork: %s\n", e.what());
-        MPI_Abort(MPI_COMM_WORLD, dynamic_cast<const InputError*>(&e) ? 2 : 3);
+        MPI_Abort(MPI_COMM_WORLD, dynamic_cast<const InputError*>(&e) ? 2 : dynamic_cast<const IoError*>(&e) ? 4 : 3);
       }
       if (code == 0 && master) write_advance_table(read_results(job.results), job.beta, job.rule, out);
     } else {
@@ -589,6 +589,9 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) 
   } catch (const SimulationError& e) {
     if (rank == 0) std::fprintf(stderr, "slipfork: %s\n", e.what());
     MPI_Abort(MPI_COMM_WORLD, 3);
+  } catch (const IoError& e) {
+    if (rank == 0) std::fprintf(stderr, "slipfork: %s\n", e.what());
+    MPI_Abort(MPI_COMM_WORLD, 4);
   }
   MPI_Finalize();
   return code;
