@@ -7,16 +7,11 @@
 #include <numbers>
 #include <string>
 
+#include "engine/formatted.hpp"
+
 namespace slipfork {
 namespace {
 
-// One line, every floating number with 17 significant digits (round-trips).
-template <typename... Args>
-void line(std::ostream& out, const char* format, Args... args) {
-  char buffer[512];
-  const int n = std::snprintf(buffer, sizeof buffer, format, args...);
-  out.write(buffer, std::min<int>(n, sizeof buffer - 1));
-}
 
 // Wraps x into [0, l), moving the image flag by the number of boxes crossed.
 // A value that rounds onto l itself is folded to 0 of the next image, since
@@ -72,13 +67,13 @@ void write_lammps_data(const Engine& engine, std::ostream& out) {
   if (!plate.offset_x.empty()) xoff /= static_cast<double>(plate.offset_x.size());
   // The title line carries what bench/lammps/fault_read.in needs besides the
   // atoms: its -var xa0 (the anchor) and -var xoff (xcm(top,x) - X).
-  line(out,
+  write_formatted(out,
        "LAMMPS data file from slipfork: step %lld, t = %.17g, plate X = %.17g, xa0 = %.17g, xoff = %.17g\n\n",
        static_cast<long long>(engine.step_count()), engine.time(), plate.X, engine.anchor(), xoff);
-  line(out, "%d atoms\n3 atom types\n\n", n);
-  line(out, "%.17g %.17g xlo xhi\n", 0.0, lx);
-  line(out, "%.17g %.17g ylo yhi\n", 0.0, ly);
-  line(out, "%.17g %.17g zlo zhi\n\n", zmin - 1.0, zmax + margin);
+  write_formatted(out, "%d atoms\n3 atom types\n\n", n);
+  write_formatted(out, "%.17g %.17g xlo xhi\n", 0.0, lx);
+  write_formatted(out, "%.17g %.17g ylo yhi\n", 0.0, ly);
+  write_formatted(out, "%.17g %.17g zlo zhi\n\n", zmin - 1.0, zmax + margin);
 
   out << "Atoms # sphere\n\n";
   for (int i = 0; i < n; ++i) {
@@ -103,19 +98,19 @@ void write_lammps_data(const Engine& engine, std::ostream& out) {
     wrap(x, ix, lx);
     wrap(y, iy, ly);
     const double d = 2.0 * p.radius[i];
-    line(out, "%d %d %.17g %.17g %.17g %.17g %.17g %lld %lld 0\n", i + 1, type, d, sphere_density(mass, d), x, y,
+    write_formatted(out, "%d %d %.17g %.17g %.17g %.17g %.17g %lld %lld 0\n", i + 1, type, d, sphere_density(mass, d), x, y,
          p.z[i], static_cast<long long>(ix), static_cast<long long>(iy));
   }
 
   out << "\nVelocities\n\n";
   for (int i = 0; i < n; ++i) {
     if (i < ng)
-      line(out, "%d %.17g %.17g %.17g %.17g %.17g %.17g\n", i + 1, p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i],
+      write_formatted(out, "%d %.17g %.17g %.17g %.17g %.17g %.17g\n", i + 1, p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i],
            p.wz[i]);
     else if (i < first_top)
-      line(out, "%d 0 0 0 0 0 0\n", i + 1);
+      write_formatted(out, "%d 0 0 0 0 0 0\n", i + 1);
     else
-      line(out, "%d %.17g 0 %.17g 0 0 0\n", i + 1, plate.VX, plate.VZ);
+      write_formatted(out, "%d %.17g 0 %.17g 0 0 0\n", i + 1, plate.VX, plate.VZ);
   }
 }
 

@@ -5,18 +5,12 @@
 #include <cstdio>
 #include <fstream>
 
+#include "engine/formatted.hpp"
 #include "engine/lammps_export.hpp"
 
 namespace slipfork {
 namespace {
 
-// One formatted piece; floating numbers go out with %.17g (they round-trip).
-template <typename... Args>
-void put(std::ostream& out, const char* format, Args... args) {
-  char buffer[640];
-  const int n = std::snprintf(buffer, sizeof buffer, format, args...);
-  out.write(buffer, std::min<int>(n, sizeof buffer - 1));
-}
 
 // Wraps x into [0, l) as the LAMMPS export does (a value that rounds onto l
 // is folded to 0; -0.0 and rounding crumbs below 0 become 0).
@@ -172,13 +166,13 @@ void write_xyz(const Engine& engine, std::ostream& out) {
   double d_max = 0;
   for (const Sphere& s : all) d_max = std::max(d_max, 2 * s.radius);
   const double lz = engine.plate().Z + 2 * d_max;
-  put(out, "%zu\n", all.size());
-  put(out,
+  write_formatted(out, "%zu\n", all.size());
+  write_formatted(out,
       "Lattice=\"%.17g 0 0 0 %.17g 0 0 0 %.17g\" "
       "Properties=body:S:1:type:I:1:radius:R:1:mass:R:1:pos:R:3:velo:R:3:omega:R:3 pbc=\"T T F\" Time=%.17g\n",
       c.box.lx, c.box.ly, lz, engine.time());
   for (const Sphere& s : all)
-    put(out, "%s %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", s.species, s.type,
+    write_formatted(out, "%s %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n", s.species, s.type,
         s.radius, s.mass, s.x, s.y, s.z, s.vx, s.vy, s.vz, s.wx, s.wy, s.wz);
 }
 
@@ -200,52 +194,52 @@ VtpCounts write_vtp(const Engine& engine, std::ostream& out) {
          "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n"
          "  <PolyData>\n"
          "    <FieldData>\n";
-  put(out, "      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">%.17g</DataArray>\n",
+  write_formatted(out, "      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">%.17g</DataArray>\n",
       engine.time());
-  put(out, "      <DataArray type=\"Int64\" Name=\"contacts\" NumberOfTuples=\"1\" format=\"ascii\">%zu</DataArray>\n",
+  write_formatted(out, "      <DataArray type=\"Int64\" Name=\"contacts\" NumberOfTuples=\"1\" format=\"ascii\">%zu</DataArray>\n",
       counts.contacts);
-  put(out,
+  write_formatted(out,
       "      <DataArray type=\"Int64\" Name=\"periodic_contacts_skipped\" NumberOfTuples=\"1\" format=\"ascii\">%zu</DataArray>\n",
       counts.skipped);
   out << "    </FieldData>\n";
-  put(out,
+  write_formatted(out,
       "    <Piece NumberOfPoints=\"%zu\" NumberOfVerts=\"0\" NumberOfLines=\"%zu\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n",
       all.size(), lines.size());
 
   auto scalar_array = [&](const char* type, const char* name, auto value) {
-    put(out, "        <DataArray type=\"%s\" Name=\"%s\" format=\"ascii\">\n", type, name);
+    write_formatted(out, "        <DataArray type=\"%s\" Name=\"%s\" format=\"ascii\">\n", type, name);
     value();
     out << "        </DataArray>\n";
   };
   out << "      <PointData Scalars=\"radius\" Vectors=\"velocity\">\n";
-  scalar_array("Int32", "type", [&] { for (const Sphere& s : all) put(out, "%d\n", s.type); });
-  scalar_array("Float64", "radius", [&] { for (const Sphere& s : all) put(out, "%.17g\n", s.radius); });
-  scalar_array("Float64", "mass", [&] { for (const Sphere& s : all) put(out, "%.17g\n", s.mass); });
+  scalar_array("Int32", "type", [&] { for (const Sphere& s : all) write_formatted(out, "%d\n", s.type); });
+  scalar_array("Float64", "radius", [&] { for (const Sphere& s : all) write_formatted(out, "%.17g\n", s.radius); });
+  scalar_array("Float64", "mass", [&] { for (const Sphere& s : all) write_formatted(out, "%.17g\n", s.mass); });
   out << "        <DataArray type=\"Float64\" Name=\"velocity\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (const Sphere& s : all) put(out, "%.17g %.17g %.17g\n", s.vx, s.vy, s.vz);
+  for (const Sphere& s : all) write_formatted(out, "%.17g %.17g %.17g\n", s.vx, s.vy, s.vz);
   out << "        </DataArray>\n";
   out << "        <DataArray type=\"Float64\" Name=\"omega\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (const Sphere& s : all) put(out, "%.17g %.17g %.17g\n", s.wx, s.wy, s.wz);
+  for (const Sphere& s : all) write_formatted(out, "%.17g %.17g %.17g\n", s.wx, s.wy, s.wz);
   out << "        </DataArray>\n";
   out << "      </PointData>\n";
 
   out << "      <CellData Scalars=\"normal_force\">\n";
-  scalar_array("Float64", "normal_force", [&] { for (const auto* c : lines) put(out, "%.17g\n", c->normal_force); });
-  scalar_array("Float64", "tangential_force", [&] { for (const auto* c : lines) put(out, "%.17g\n", c->tangential_force); });
-  scalar_array("Float64", "overlap", [&] { for (const auto* c : lines) put(out, "%.17g\n", c->overlap); });
-  scalar_array("Int32", "sliding", [&] { for (const auto* c : lines) put(out, "%d\n", c->sliding ? 1 : 0); });
+  scalar_array("Float64", "normal_force", [&] { for (const auto* c : lines) write_formatted(out, "%.17g\n", c->normal_force); });
+  scalar_array("Float64", "tangential_force", [&] { for (const auto* c : lines) write_formatted(out, "%.17g\n", c->tangential_force); });
+  scalar_array("Float64", "overlap", [&] { for (const auto* c : lines) write_formatted(out, "%.17g\n", c->overlap); });
+  scalar_array("Int32", "sliding", [&] { for (const auto* c : lines) write_formatted(out, "%d\n", c->sliding ? 1 : 0); });
   out << "      </CellData>\n";
 
   out << "      <Points>\n"
          "        <DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"ascii\">\n";
-  for (const Sphere& s : all) put(out, "%.17g %.17g %.17g\n", s.x, s.y, s.z);
+  for (const Sphere& s : all) write_formatted(out, "%.17g %.17g %.17g\n", s.x, s.y, s.z);
   out << "        </DataArray>\n"
          "      </Points>\n";
 
   out << "      <Lines>\n";
-  scalar_array("Int64", "connectivity", [&] { for (const auto* c : lines) put(out, "%d %d\n", c->i, c->j); });
+  scalar_array("Int64", "connectivity", [&] { for (const auto* c : lines) write_formatted(out, "%d %d\n", c->i, c->j); });
   scalar_array("Int64", "offsets", [&] {
-    for (std::size_t n = 1; n <= lines.size(); ++n) put(out, "%zu\n", 2 * n);
+    for (std::size_t n = 1; n <= lines.size(); ++n) write_formatted(out, "%zu\n", 2 * n);
   });
   out << "      </Lines>\n"
          "    </Piece>\n"
@@ -278,7 +272,7 @@ void write_pvd(const std::vector<std::pair<double, std::string>>& frames, std::o
          "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
          "  <Collection>\n";
   for (const auto& [time, file] : frames)
-    put(out, "    <DataSet timestep=\"%.17g\" group=\"\" part=\"0\" file=\"%s\"/>\n", time, xml_escape(file).c_str());
+    write_formatted(out, "    <DataSet timestep=\"%.17g\" group=\"\" part=\"0\" file=\"%s\"/>\n", time, xml_escape(file).c_str());
   out << "  </Collection>\n"
          "</VTKFile>\n";
 }

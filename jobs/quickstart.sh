@@ -8,17 +8,10 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake libeigen3-dev libhdf5-dev libopenmpi-dev openmpi-bin libcli11-dev catch2
           libtomlplusplus-dev libfftw3-dev pkg-config python3-h5py python3-numpy)
-# the demo's figure: Debian's matplotlib and numpy
-if [ "${1:-}" = run ]; then packages+=(python3-matplotlib python3-numpy); fi
-missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if ((${#missing[@]})); then
-  echo "installing: ${missing[*]}" >&2
-  apt-get update
-  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${missing[@]}"
-fi
+# the demo's figure: Debian's matplotlib
+if [ "${1:-}" = run ]; then packages+=(python3-matplotlib); fi
+source jobs/install_missing.sh
+install_missing "${packages[@]}"
 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$(nproc)"

@@ -8,16 +8,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 build=${1:-build}
-packages=(python3-ase python3-vtk9 lammps)
-missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if ((${#missing[@]})); then
-  echo "installing: ${missing[*]}" >&2
-  apt-get update
-  DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends "${missing[@]}"
-fi
+source jobs/install_missing.sh
+install_missing python3-ase python3-vtk9 lammps
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 slipfork="$build/slipfork"
