@@ -91,6 +91,22 @@ std::string cause_of_failure(int saved_errno, const std::string& path) {
 }  // namespace
 
 void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify) {
+  write_atomically_from(from_existing ? path : std::string(), path, modify);
+}
+
+void sync_directory_of(const std::string& path) {
+  const auto slash = path.rfind('/');
+  try {
+    fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+  } catch (const WriteFailure& e) {
+    throw IoError(std::string(e.what()) + " (the new version of " + path + " may not survive a power loss)");
+  }
+}
+
+std::string failure_cause(int saved_errno, const std::string& path) { return cause_of_failure(saved_errno, path); }
+
+void write_atomically_from(const std::string& source, const std::string& path, const std::function<void(hid_t)>& modify) {
+  const bool from_existing = !source.empty();
   const std::string tmp = path + ".tmp";
   QuietErrors quiet;  // our own message names the file and the cause; HDF5's stack says no more
   try {
@@ -101,7 +117,7 @@ void write_atomically(const std::string& path, bool from_existing, const std::fu
       H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST);
       Handle file;
       if (from_existing) {
-        copy_file(path, tmp);
+        copy_file(source, tmp);
         file = Handle(H5Fopen(tmp.c_str(), H5F_ACC_RDWR, fapl), H5Fclose, "open " + tmp);
       } else {
         file = Handle(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose, "create " + tmp);
@@ -122,12 +138,7 @@ void write_atomically(const std::string& path, bool from_existing, const std::fu
     throw IoError(path + ": cannot be written (" + cause + "); it keeps its last complete version");
   }
   // the rename is durable once the directory is synced
-  const auto slash = path.rfind('/');
-  try {
-    fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
-  } catch (const WriteFailure& e) {
-    throw IoError(std::string(e.what()) + " (the new version of " + path + " may not survive a power loss)");
-  }
+  sync_directory_of(path);
 }
 
 Handle open_group(hid_t parent, const std::string& name) {

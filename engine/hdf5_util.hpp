@@ -78,6 +78,13 @@ hid_t native_type() {
 // on a failure the copy is removed and IoError names the file and the cause
 // (engine/config.hpp); the file keeps its last complete version.
 void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify);
+// The same, starting from a copy of `source` (another file) instead of `path`.
+void write_atomically_from(const std::string& source, const std::string& path, const std::function<void(hid_t)>& modify);
+// fsyncs the directory holding `path` (a rename or link in it is then
+// durable); IoError naming it otherwise.
+void sync_directory_of(const std::string& path);
+// The cause of a failed write as write_atomically reports it.
+std::string failure_cause(int saved_errno, const std::string& path);
 
 Handle open_group(hid_t parent, const std::string& name);
 Handle create_group(hid_t parent, const std::string& name);

@@ -1,16 +1,23 @@
 #include "engine/trajectory_file.hpp"
 
+#include <dirent.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <functional>
+#include <random>
 
 #include "engine/engine.hpp"
 #include "engine/hdf5_util.hpp"
 #include "engine/snapshot.hpp"
+
+#include <chrono>
+#include <limits>
 
 namespace slipfork {
 namespace {
@@ -37,6 +44,120 @@ Handle open_file(const std::string& path) {
   const hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (id < 0) throw InputError(path + ": cannot be read as HDF5 (truncated or damaged)");
   return Handle(id, H5Fclose, "open " + path);
+}
+
+std::string segment_dir(const std::string& path) { return path + ".seg"; }
+std::string segment_name(std::int64_t step) { return snapshot_name(step) + ".h5"; }
+std::string segment_path(const std::string& path, const std::string& name) { return segment_dir(path) + "/" + name; }
+
+std::uint64_t fnv1a(std::uint64_t h, const void* data, std::size_t n) {
+  const auto* b = static_cast<const unsigned char*>(data);
+  for (std::size_t k = 0; k < n; ++k) h = (h ^ b[k]) * 0x100000001b3ULL;
+  return h;
+}
+
+// FNV-1a over every row of every column (the rows of one file).
+std::uint64_t series_checksum(const Series& rows) {
+  Series copy = rows;
+  std::uint64_t h = fnv1a(0xcbf29ce484222325ULL, copy.step.data(), copy.step.size() * sizeof(std::int64_t));
+  for_each_series_column(copy, [&h](const char*, std::vector<double>& v) { h = fnv1a(h, v.data(), v.size() * sizeof(double)); });
+  const std::uint64_t n = copy.step.size();
+  return fnv1a(h, &n, sizeof n);
+}
+
+// What the main file says about the parts: its own snapshot steps, the
+// trajectory id its segments carry (0: a version-1 file, none), and the
+// segment that is a whole version-1 file (holding several snapshots).
+struct MainInfo {
+  std::vector<std::int64_t> steps;
+  std::uint64_t id = 0;
+  std::string base;
+  std::int64_t min_step() const { return steps.empty() ? std::numeric_limits<std::int64_t>::min() : steps.front(); }
+  std::int64_t max_step() const { return steps.empty() ? std::numeric_limits<std::int64_t>::min() : steps.back(); }
+};
+
+std::vector<std::int64_t> steps_in(hid_t file) {
+  Handle group = h5::open_group(file, "snapshots");
+  std::vector<std::int64_t> steps;
+  for (const auto& name : h5::children(group))
+    if (name.rfind("step_", 0) == 0) steps.push_back(std::stoll(name.substr(5)));
+  std::sort(steps.begin(), steps.end());
+  return steps;
+}
+
+MainInfo main_info(hid_t file) {
+  h5::QuietErrors quiet;
+  MainInfo info;
+  info.steps = steps_in(file);
+  if (H5Aexists(file, "trajectory_id") > 0) info.id = h5::read_attribute<std::uint64_t>(file, "trajectory_id");
+  if (H5Aexists(file, "base_segment") > 0) info.base = h5::read_string_attribute(file, "base_segment");
+  return info;
+}
+
+// The segment files' steps, ascending (names step_NNNNNNNNNNNN.h5 only).
+std::vector<std::int64_t> segment_steps(const std::string& path) {
+  std::vector<std::int64_t> steps;
+  DIR* dir = ::opendir(segment_dir(path).c_str());
+  if (!dir) return steps;
+  while (const dirent* e = ::readdir(dir)) {
+    const std::string name = e->d_name;
+    if (name.size() != 20 || name.rfind("step_", 0) != 0 || name.substr(17) != ".h5") continue;
+    const std::string digits = name.substr(5, 12);
+    if (digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    steps.push_back(std::stoll(digits));
+  }
+  ::closedir(dir);
+  std::sort(steps.begin(), steps.end());
+  return steps;
+}
+
+// The committed segments: those older than the main file's own snapshot (a
+// link made by a write that was killed before its commit names the main
+// file's own step, and is ignored).
+std::vector<std::int64_t> committed_segments(const std::string& path, const MainInfo& info) {
+  auto steps = segment_steps(path);
+  steps.erase(std::remove_if(steps.begin(), steps.end(), [&](std::int64_t s) { return s >= info.min_step(); }), steps.end());
+  return steps;
+}
+
+// Opens a segment; DamagedSnapshot when it cannot be read or belongs to
+// another trajectory.
+Handle open_segment(const std::string& path, const std::string& name, const MainInfo& info) {
+  const std::string file = segment_path(path, name);
+  Handle h;
+  try {
+    h = open_file(file);
+  } catch (const InputError& e) {
+    throw DamagedSnapshot(e.what());
+  }
+  if (name != info.base) {
+    h5::QuietErrors quiet;
+    const std::uint64_t id = H5Aexists(h, "trajectory_id") > 0 ? h5::read_attribute<std::uint64_t>(h, "trajectory_id") : 0;
+    if (id != info.id) throw DamagedSnapshot(file + " belongs to another trajectory (its id differs from " + path + "'s)");
+  }
+  return h;
+}
+
+Series read_rows(hid_t file) {
+  Handle group = h5::open_group(file, "series");
+  Series s;
+  s.step = h5::read_vector<std::int64_t>(group, "step");
+  for_each_series_column(s, [&group](const char* name, std::vector<double>& v) { v = h5::read_vector<double>(group, name); });
+  if (H5Aexists(group, "checksum") > 0 && h5::read_attribute<std::uint64_t>(group, "checksum") != series_checksum(s))
+    throw h5::Error("series checksum mismatch");
+  return s;
+}
+
+std::uint64_t new_trajectory_id() {
+  std::random_device device;
+  std::uint64_t id = (static_cast<std::uint64_t>(device()) << 32) ^ device() ^
+                     static_cast<std::uint64_t>(::getpid()) ^
+                     static_cast<std::uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+  return id == 0 ? 1 : id;
+}
+
+[[noreturn]] void write_failed(const std::string& path, int cause) {
+  throw IoError(path + ": cannot be written (" + h5::failure_cause(cause, path) + "); it keeps its last complete version");
 }
 
 }  // namespace
@@ -86,25 +207,56 @@ TrajectoryFile::TrajectoryFile(const std::string& path) : path_(path) {
   } catch (const h5::Error& e) {
     throw InputError(path + ": damaged trajectory header (" + e.what() + ")");
   }
-  if (header_.format_version != kTrajectoryFormatVersion)
+  if (header_.format_version != 1 && header_.format_version != kTrajectoryFormatVersion)
     throw InputError(path + ": trajectory format version " + std::to_string(header_.format_version) +
-                     ", this slipfork reads version " + std::to_string(kTrajectoryFormatVersion));
+                     ", this slipfork reads versions 1 and " + std::to_string(kTrajectoryFormatVersion));
   header_.config = parse_config_text(header_.config_text, path + " (stored configuration)");
 }
 
 std::vector<std::int64_t> TrajectoryFile::snapshot_steps() const {
   Handle file = open_file(path_);
   h5::QuietErrors quiet;
-  Handle group = h5::open_group(file, "snapshots");
+  const MainInfo info = main_info(file);
   std::vector<std::int64_t> steps;
-  for (const auto& name : h5::children(group))
-    if (name.rfind("step_", 0) == 0) steps.push_back(std::stoll(name.substr(5)));
+  for (const auto seg : committed_segments(path_, info)) {
+    if (segment_name(seg) != info.base) {
+      steps.push_back(seg);
+      continue;
+    }
+    try {  // a whole version-1 file: all its snapshots
+      Handle base = open_file(segment_path(path_, info.base));
+      for (const auto s : steps_in(base))
+        if (s < info.min_step()) steps.push_back(s);
+    } catch (const std::exception&) {
+      steps.push_back(seg);  // unreadable: listed, and refused as damaged when read
+    }
+  }
+  steps.insert(steps.end(), info.steps.begin(), info.steps.end());
   std::sort(steps.begin(), steps.end());
+  steps.erase(std::unique(steps.begin(), steps.end()), steps.end());
   return steps;
 }
 
-DynamicState TrajectoryFile::snapshot(std::int64_t step) const {
+std::string TrajectoryFile::locate(std::int64_t step) const {
   Handle file = open_file(path_);
+  h5::QuietErrors quiet;
+  const MainInfo info = main_info(file);
+  if (std::binary_search(info.steps.begin(), info.steps.end(), step)) return "";
+  const auto segs = committed_segments(path_, info);
+  if (std::binary_search(segs.begin(), segs.end(), step)) return segment_name(step);
+  if (!info.base.empty()) return info.base;
+  throw DamagedSnapshot("no snapshot at step " + std::to_string(step));
+}
+
+DynamicState TrajectoryFile::snapshot(std::int64_t step) const {
+  const std::string where = locate(step);
+  Handle file;
+  if (where.empty()) {
+    file = open_file(path_);
+  } else {
+    Handle main = open_file(path_);
+    file = open_segment(path_, where, main_info(main));
+  }
   try {
     h5::QuietErrors quiet;
     Handle group = h5::open_group(file, "snapshots/" + snapshot_name(step));
@@ -157,11 +309,37 @@ SceneGeometry TrajectoryFile::intact_geometry() const {
 Series TrajectoryFile::series() const {
   Handle file = open_file(path_);
   h5::QuietErrors quiet;
-  Handle group = h5::open_group(file, "series");
-  Series s;
-  s.step = h5::read_vector<std::int64_t>(group, "step");
-  for_each_series_column(s, [&group](const char* name, std::vector<double>& v) { v = h5::read_vector<double>(group, name); });
-  return s;
+  const MainInfo info = main_info(file);
+  Series all;
+  auto take = [&all](const Series& rows) {
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      if (!all.step.empty() && rows.step[k] <= all.step.back()) continue;
+      all.step.push_back(rows.step[k]);
+      all.t.push_back(rows.t[k]);
+      all.X.push_back(rows.X[k]);
+      all.Z.push_back(rows.Z[k]);
+      all.V_x.push_back(rows.V_x[k]);
+      all.X_a.push_back(rows.X_a[k]);
+      all.sigma.push_back(rows.sigma[k]);
+      all.W.push_back(rows.W[k]);
+      all.kinetic_energy.push_back(rows.kinetic_energy[k]);
+    }
+  };
+  for (const auto seg : committed_segments(path_, info)) {
+    try {
+      Handle part = open_segment(path_, segment_name(seg), info);
+      take(read_rows(part));
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "%s: the series rows up to step %lld are damaged (%s); leaving them out\n", path_.c_str(),
+                   static_cast<long long>(seg), e.what());
+    }
+  }
+  try {
+    take(read_rows(file));
+  } catch (const h5::Error& e) {
+    std::fprintf(stderr, "%s: the newest series rows are damaged (%s); leaving them out\n", path_.c_str(), e.what());
+  }
+  return all;
 }
 
 namespace {
@@ -187,30 +365,134 @@ void append_rows_and_snapshot(hid_t file, std::int64_t keep_until_step, const Se
 
 }  // namespace
 
+namespace {
+
+// Copies every root attribute of `from` to `to`, except those named in skip.
+void copy_root_attributes(hid_t from, hid_t to, const std::vector<std::string>& skip) {
+  H5O_info_t oinfo;
+  if (H5Oget_info2(from, &oinfo, H5O_INFO_NUM_ATTRS) < 0) throw h5::Error("HDF5: cannot list attributes");
+  for (hsize_t k = 0; k < oinfo.num_attrs; ++k) {
+    Handle attr(H5Aopen_by_idx(from, ".", H5_INDEX_NAME, H5_ITER_INC, k, H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+                "open attribute");
+    const ssize_t length = H5Aget_name(attr, 0, nullptr);
+    std::string name(static_cast<std::size_t>(length) + 1, '\0');
+    H5Aget_name(attr, name.size(), name.data());
+    name.resize(static_cast<std::size_t>(length));
+    if (std::find(skip.begin(), skip.end(), name) != skip.end()) continue;
+    Handle type(H5Aget_type(attr), H5Tclose, "get type of " + name);
+    Handle space(H5Aget_space(attr), H5Sclose, "get dataspace of " + name);
+    const hssize_t points = H5Sget_simple_extent_npoints(space);
+    std::vector<char> buffer(H5Tget_size(type) * static_cast<std::size_t>(std::max<hssize_t>(points, 1)));
+    if (H5Aread(attr, type, buffer.data()) < 0) throw h5::Error("HDF5: cannot read attribute " + name);
+    Handle copy(H5Acreate2(to, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), H5Aclose, "create attribute " + name);
+    if (H5Awrite(copy, type, buffer.data()) < 0) throw h5::Error("HDF5: cannot write attribute " + name);
+  }
+}
+
+// The body of a version-2 main file: the identity attributes, the series rows
+// since the previous snapshot (checksummed) and the new snapshot.
+void write_main_body(hid_t file, std::uint64_t id, const std::string& base, const Series& rows, const DynamicState& snapshot) {
+  h5::write_attribute<std::int32_t>(file, "format_version", kTrajectoryFormatVersion);
+  h5::write_attribute<std::uint64_t>(file, "trajectory_id", id);
+  if (!base.empty()) h5::write_string_attribute(file, "base_segment", base);
+  Handle series = h5::create_group(file, "series");
+  Series copy = rows;  // contiguous: a few rows, no chunk to fill
+  h5::write_vector(series, "step", copy.step);
+  for_each_series_column(copy, [&series](const char* name, std::vector<double>& v) { h5::write_vector(series, name, v); });
+  h5::write_attribute<std::uint64_t>(series, "checksum", series_checksum(rows));
+  write_snapshot(h5::create_group(h5::create_group(file, "snapshots"), snapshot_name(snapshot.step)), snapshot);
+}
+
+// Makes `name` in the segment directory a hard link to the current main file
+// (a copy where the file system has no hard links), durably.
+void keep_as_segment(const std::string& path, const std::string& name) {
+  const std::string dir = segment_dir(path), target = segment_path(path, name), tmp = target + ".tmp";
+  errno = 0;
+  if (::mkdir(dir.c_str(), 0755) == 0) {
+    h5::sync_directory_of(dir);
+  } else if (errno != EEXIST) {
+    write_failed(dir, errno);
+  }
+  ::unlink(tmp.c_str());
+  if (::link(path.c_str(), tmp.c_str()) != 0) {
+    const int cause = errno;
+    if (cause != EPERM && cause != EXDEV && cause != ENOTSUP && cause != EMLINK && cause != ENOSYS) write_failed(path, cause);
+    h5::write_atomically_from(path, target, [](hid_t) {});
+    return;
+  }
+  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
+    const int cause = errno;
+    ::unlink(tmp.c_str());
+    write_failed(path, cause);
+  }
+  h5::sync_directory_of(target);
+}
+
+void remove_segments_after(const std::string& path, std::int64_t step) {
+  bool removed = false;
+  for (const auto s : segment_steps(path))
+    if (s > step) removed = ::unlink(segment_path(path, segment_name(s)).c_str()) == 0 || removed;
+  if (removed) h5::sync_directory_of(segment_path(path, "x"));
+}
+
+}  // namespace
+
 void TrajectoryFile::create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry,
                             const Series& rows, const DynamicState& snapshot) {
+  std::error_code ignored;
+  std::filesystem::remove_all(segment_dir(path), ignored);  // another trajectory's segments
   h5::write_atomically(path, false, [&](hid_t file) {
     h5::write_string_attribute(file, "format", kTrajectoryFormat);
-    h5::write_attribute<std::int32_t>(file, "format_version", kTrajectoryFormatVersion);
     h5::write_string_attribute(file, "code_version", code_version());
     h5::write_string_attribute(file, "config", header.config_text);
     h5::write_attribute(file, "snapshot_every", header.snapshot_every);
     h5::write_attribute(file, "series_every", header.series_every);
     write_geometry(h5::create_group(file, "scene"), geometry);
-    h5::create_group(file, "snapshots");
-    Handle series = h5::create_group(file, "series");
-    h5::create_extendible<std::int64_t>(series, "step");
-    Series empty;
-    for_each_series_column(empty, [&series](const char* name, std::vector<double>&) {
-      h5::create_extendible<double>(series, name);
-    });
-    append_rows_and_snapshot(file, snapshot.step, rows, snapshot);
+    write_main_body(file, new_trajectory_id(), "", rows, snapshot);
   });
 }
 
 void TrajectoryFile::append(const std::string& path, std::int64_t keep_until_step, const Series& rows,
                             const DynamicState& snapshot) {
-  h5::write_atomically(path, true, [&](hid_t file) { append_rows_and_snapshot(file, keep_until_step, rows, snapshot); });
+  MainInfo info;
+  {
+    Handle old = open_file(path);
+    info = main_info(old);
+  }
+  if (keep_until_step < info.max_step() && keep_until_step >= info.min_step()) {
+    // a resume from inside a file of several snapshots (version 1): rewritten whole, once
+    h5::write_atomically(path, true, [&](hid_t file) { append_rows_and_snapshot(file, keep_until_step, rows, snapshot); });
+    return;
+  }
+  std::string base = info.base;
+  if (keep_until_step >= info.max_step()) {
+    // the usual append: the current main file becomes the segment of its newest snapshot
+    const std::string name = segment_name(info.max_step());
+    keep_as_segment(path, name);
+    if (info.steps.size() > 1) base = name;
+  } else {
+    // a resume from an older segment: what came after it is dropped
+    if (!base.empty()) {
+      Handle b = open_file(segment_path(path, base));
+      const auto base_steps = steps_in(b);
+      if (!base_steps.empty() && base_steps.back() > keep_until_step) {
+        // the resume point is inside the version-1 base file: rewrite from it, once
+        h5::write_atomically_from(segment_path(path, base), path, [&](hid_t file) {
+          append_rows_and_snapshot(file, keep_until_step, rows, snapshot);
+        });
+        remove_segments_after(path, -1);
+        return;
+      }
+    }
+    remove_segments_after(path, keep_until_step);
+  }
+  const std::uint64_t id = info.id != 0 ? info.id : new_trajectory_id();
+  Handle old = open_file(path);
+  h5::write_atomically(path, false, [&](hid_t file) {
+    copy_root_attributes(old, file, {"format_version", "trajectory_id", "base_segment"});
+    if (H5Ocopy(old, "scene", file, "scene", H5P_DEFAULT, H5P_DEFAULT) < 0) throw h5::Error("HDF5: cannot copy the scene");
+    write_main_body(file, id, base, rows, snapshot);
+  });
 }
 
 }  // namespace slipfork

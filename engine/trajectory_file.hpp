@@ -1,7 +1,10 @@
 // traj.h5: the driven trajectory's configuration, scene geometry, time
-// series and exact snapshots. Every change is written to a copy that is then
-// renamed over the file, so a kill at any moment leaves the last complete
-// version readable.
+// series and exact snapshots. traj.h5 holds the header, the scene, the newest
+// snapshot and the series rows since the one before; each append writes a new
+// small traj.h5 (temporary file, fsync, rename) after hard-linking the
+// previous one into traj.h5.seg/step_NNNNNNNNNNNN.h5, so a write costs the
+// same however long the trajectory is, and a kill at any moment leaves the
+// last complete version readable (README, "The trajectory file").
 #pragma once
 #include <cstdint>
 #include <string>
@@ -14,7 +17,7 @@ namespace slipfork {
 
 class Engine;
 
-constexpr int kTrajectoryFormatVersion = 1;
+constexpr int kTrajectoryFormatVersion = 2;  // reads 1 and 2
 constexpr const char* kTrajectoryFormat = "slipfork-trajectory";
 std::string code_version();
 
@@ -68,6 +71,7 @@ class TrajectoryFile {
  private:
   std::string path_;
   TrajectoryHeader header_;
+  std::string locate(std::int64_t step) const;  // the file holding that snapshot
 };
 
 std::string snapshot_name(std::int64_t step);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <limits>
 #include <sstream>
 
@@ -84,6 +85,8 @@ TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options
         h5::write_attribute<std::int64_t>(file, "from_data_size", static_cast<std::int64_t>(data.size));
         h5::write_attribute<std::uint64_t>(file, "from_data_fnv1a", data.fnv1a);
       });
+      std::error_code ignored;
+      std::filesystem::remove_all(path_ + ".seg", ignored);  // another trajectory's segments
       if (std::rename(fresh.c_str(), path_.c_str()) != 0) throw InputError(path_ + ": cannot write the trajectory file");
     } catch (...) {
       std::remove(fresh.c_str());

@@ -397,9 +397,10 @@ TEST_CASE("bad input to the viewer exports exits 2 with one line and writes noth
     CHECK(line_count(err) == 1);
     CHECK(stdout_text.empty());
   }
-  // nothing was written: only the trajectory is in the directory
+  // nothing was written: only the trajectory (t.h5 and its segments) is in the directory
   std::vector<std::string> left;
   for (const auto& entry : fs::directory_iterator(dir)) left.push_back(entry.path().filename().string());
-  CHECK(left == std::vector<std::string>{"t.h5"});
+  std::sort(left.begin(), left.end());
+  CHECK(left == std::vector<std::string>{"t.h5", "t.h5.seg"});
   fs::remove_all(dir);
 }

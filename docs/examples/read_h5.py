@@ -6,12 +6,18 @@
 The layout, as the C++ writers make it (engine/trajectory_file.cpp, engine/snapshot.cpp,
 jobs/results_file.cpp):
 
-trajectory (root attribute format = "slipfork-trajectory", format_version = 1)
+trajectory (root attribute format = "slipfork-trajectory", format_version = 2; 1 is read too)
+  traj.h5 holds the newest snapshot and the series rows since the previous one; every older
+  snapshot is in its own segment file traj.h5.seg/step_NNNNNNNNNNNN.h5 (a former traj.h5, same
+  layout), with the rows since the snapshot before it. The committed segments are those whose
+  step is below traj.h5's snapshot and whose attribute trajectory_id equals traj.h5's (or whose
+  name is traj.h5's attribute base_segment: a whole version-1 file, several snapshots);
+  read_trajectory below gathers them. A version-1 file is one file holding everything.
   attributes  config (the full configuration as TOML), snapshot_every, series_every (steps),
-              code_version; from_data, from_data_size, from_data_fnv1a when it was started
-              with `slipfork run --from-data FILE`
+              code_version, trajectory_id, base_segment; from_data, from_data_size,
+              from_data_fnv1a when it was started with `slipfork run --from-data FILE`
   /series     step (int64), t, X, Z, V_x, X_a, sigma, W, kinetic_energy: one row every
-              series_every steps, t = step * dt
+              series_every steps, t = step * dt; attribute checksum (FNV-1a over the rows)
   /scene      grain_radius, grain_mass, bottom_x/y/z, top_offset_x/y; attributes plate_radius,
               top_mass
   /snapshots/step_NNNNNNNNNNNN
@@ -31,6 +37,8 @@ results (root attribute format = "slipfork-results", format_version = 2)
               VERSION on HOST"; /results/provenance and /relaxations/provenance index them per
               row (-1: not recorded)
 """
+import os
+import re
 import sys
 
 import h5py
@@ -46,28 +54,59 @@ def text(attribute):
     return attribute.decode() if isinstance(attribute, bytes) else str(attribute)
 
 
+def parts(path, f):
+    """The committed files of the trajectory, oldest first, traj.h5 itself last."""
+    own = sorted(int(n[5:]) for n in f["snapshots"].keys())
+    ident = f.attrs.get("trajectory_id", 0)
+    base = text(f.attrs["base_segment"]) if "base_segment" in f.attrs else ""
+    names = os.listdir(path + ".seg") if os.path.isdir(path + ".seg") else []
+    out = []
+    for name in sorted(n for n in names if re.fullmatch(r"step_[0-9]{12}\.h5", n)):
+        if int(name[5:17]) >= own[0]:
+            continue  # not committed (a write killed before its rename)
+        seg = h5py.File(os.path.join(path + ".seg", name), "r")
+        if name != base and seg.attrs.get("trajectory_id", 0) != ident:
+            seg.close()
+            continue  # another trajectory's
+        out.append(seg)
+    return out + [f]
+
+
 def read_trajectory(path):
-    with h5py.File(path, "r") as f:
+    with h5py.File(path, "r") as main:
+        files = parts(path, main)
+        f = main
         assert text(f.attrs["format"]) == "slipfork-trajectory", path + ": not a slipfork trajectory"
         print("configuration:")
         print(text(f.attrs["config"]).rstrip())
         if "from_data" in f.attrs:
             print("from data file: %s (%d bytes, FNV-1a %016x)"
                   % (text(f.attrs["from_data"]), f.attrs["from_data_size"], f.attrs["from_data_fnv1a"]))
-        series = {name: f["series"][name][()] for name in SERIES}
+        series = {name: [] for name in SERIES}
+        snapshots = {}  # name -> group
+        for part in files:
+            step = part["series"]["step"][()]
+            keep = step > (series["step"][-1][-1] if series["step"] and len(series["step"][-1]) else -1)
+            for name in SERIES:
+                series[name].append(part["series"][name][()][keep])
+            for name in part["snapshots"].keys():
+                snapshots[name] = part["snapshots"][name]
+        series = {name: np.concatenate(series[name]) for name in SERIES}
         for name in SERIES:
             print("series %s: %d values" % (name, len(series[name])))
         print("mean W: %.17g" % np.mean(series["W"]))
-        names = sorted(f["snapshots"].keys())  # zero-padded step numbers: sorted by time
-        steps = [int(f["snapshots"][n].attrs["step"]) for n in names]
+        names = sorted(snapshots)  # zero-padded step numbers: sorted by time
+        steps = [int(snapshots[n].attrs["step"]) for n in names]
         dt = series["t"][1] / series["step"][1] if len(series["t"]) > 1 else float("nan")
         print("snapshots: %d" % len(names))
         for name, step in zip(names, steps):
             print("  %s t = %.10g" % (name, step * dt))
-        last = f["snapshots"][names[-1]]
+        last = snapshots[names[-1]]
         positions = np.stack([last["x"][()], last["y"][()], last["z"][()]], axis=1)
         print("last snapshot grain positions shape: %d %d" % positions.shape)
         print("last snapshot plate X: %.17g" % last["plate"][0])
+        for part in files[:-1]:
+            part.close()
 
 
 def read_results(path):
