@@ -1,17 +1,25 @@
-// Storage benchmark: the cost of one trajectory write (series rows and a
-// snapshot, TrajectoryFile::append, fsyncs included) as the trajectory grows.
-// Prepares the 200-grain scene of `slipfork run --set grains.n=200 --set
-// box.lx=10`, then appends a snapshot every `--steps` steps (with a series row
-// every 20 steps, as the driver does) and prints the mean and median time of
-// the writes around the 10th and around the Nth snapshot, and their ratio.
+// Storage benchmark: the cost of one write of the trajectory file (series rows
+// and a snapshot, TrajectoryFile::append, fsyncs included) and of the results
+// file (one finished task: 16 replica rows with 20-layer profiles,
+// write_results) when the file holds 10 writes and when it holds N.
+//
+// Both files are built up to N writes, timing every write (the sequential
+// numbers: mean and median of the writes around the 10th and around the
+// Nth). Then, because fsync latency on a shared machine drifts by factors of
+// several over a minute, the 11th write (onto a copy of the file as it was
+// after its 10th, restored before each try) and the next write onto the
+// N-write file are timed alternately, 40 times each: the paired numbers,
+// under the same disk conditions, are the ones to compare.
 //
 //   build/bench_storage [--snapshots 2000] [--steps 50] [--dir DIR]
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -19,82 +27,155 @@
 #include "engine/engine.hpp"
 #include "engine/prepare.hpp"
 #include "engine/trajectory_file.hpp"
+#include "jobs/results_file.hpp"
 
 using namespace slipfork;
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Window {
-  double mean_ms = 0, median_ms = 0;
+struct Stats {
+  double mean = 0, median = 0;
 };
 
-// The writes numbered [at - 10, at + 10) (1-based), clipped to what exists.
-Window window(const std::vector<double>& ms, std::size_t at) {
-  const std::size_t lo = at > 10 ? at - 10 : 0, hi = std::min(ms.size(), at + 10);
-  std::vector<double> w(ms.begin() + static_cast<std::ptrdiff_t>(lo), ms.begin() + static_cast<std::ptrdiff_t>(hi));
-  Window out;
-  for (const double x : w) out.mean_ms += x / static_cast<double>(w.size());
+Stats stats(std::vector<double> w) {
+  Stats out;
+  for (const double x : w) out.mean += x / static_cast<double>(w.size());
   std::sort(w.begin(), w.end());
-  out.median_ms = w[w.size() / 2];
+  out.median = w[w.size() / 2];
   return out;
+}
+
+// The writes numbered [at - 9, at + 10] (1-based), clipped to what exists.
+Stats around(const std::vector<double>& ms, std::size_t at) {
+  const std::size_t lo = at > 10 ? at - 10 : 0, hi = std::min(ms.size(), at + 10);
+  return stats(std::vector<double>(ms.begin() + static_cast<std::ptrdiff_t>(lo), ms.begin() + static_cast<std::ptrdiff_t>(hi)));
+}
+
+double timed(const std::function<void()>& f) {
+  const auto start = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
+void copy_state(const std::string& from_dir, const std::string& to_dir) {
+  fs::remove_all(to_dir);
+  fs::copy(from_dir, to_dir, fs::copy_options::recursive);
+}
+
+void report(const char* what, std::size_t n, const std::vector<double>& sequential, const std::vector<double>& small,
+            const std::vector<double>& large) {
+  const Stats a = around(sequential, 10), b = around(sequential, n), pa = stats(small), pb = stats(large);
+  std::printf("%s, sequential: write 10: mean %.3f ms, median %.3f ms; write %zu: mean %.3f ms, median %.3f ms; ratio mean %.3f, median %.3f\n",
+              what, a.mean, a.median, n, b.mean, b.median, b.mean / a.mean, b.median / a.median);
+  std::printf("%s, paired:     write 11: mean %.3f ms, median %.3f ms; write %zu: mean %.3f ms, median %.3f ms; ratio mean %.3f, median %.3f\n",
+              what, pa.mean, pa.median, n + 1, pb.mean, pb.median, pb.mean / pa.mean, pb.median / pa.median);
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"bench_storage: per-write time of the trajectory file at the 10th and at the Nth snapshot"};
-  std::size_t snapshots = 2000;
+  CLI::App app{"bench_storage: per-write time of the trajectory and results files at 10 and at N writes"};
+  std::size_t n = 2000;
   std::int64_t steps = 50;
   std::string dir = (fs::temp_directory_path() / "slipfork_bench_storage").string();
-  app.add_option("--snapshots", snapshots, "snapshots to append (the second window is centred on this one)");
+  app.add_option("--snapshots", n, "writes to build up to (N)");
   app.add_option("--steps", steps, "steps between snapshots");
   app.add_option("--dir", dir, "scratch directory (emptied)");
   CLI11_PARSE(app, argc, argv);
+  if (n < 20) n = 20;
+  fs::remove_all(dir);
+  for (const char* sub : {"/traj", "/traj10", "/try", "/res", "/res10", "/tryres"}) fs::create_directories(dir + sub);
 
+  // --- the trajectory: 200 grains, as `slipfork run --set grains.n=200 --set box.lx=10`
   const Config config = load_config("", {"grains.n=200", "box.lx=10"});
   std::fprintf(stderr, "preparing 200 grains...\n");
   Engine engine = prepare(config);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  const std::string path = dir + "/traj.h5";
+  const std::string traj = dir + "/traj/traj.h5";
   const TrajectoryHeader header{config, to_toml(config), kTrajectoryFormatVersion, code_version(), steps, 20};
   Series rows;
   rows.record(engine);
-  TrajectoryFile::create(path, header, engine.geometry(), rows, engine.capture());
+  TrajectoryFile::create(traj, header, engine.geometry(), rows, engine.capture());
   rows.clear();
-
-  std::vector<double> ms;
   std::int64_t last = engine.step_count();
-  for (std::size_t k = 0; k < snapshots + 10; ++k) {
+  auto advance = [&]() {
     for (std::int64_t s = 0; s < steps; ++s) {
       engine.step();
       if (engine.step_count() % 20 == 0) rows.record(engine);
     }
-    const auto start = std::chrono::steady_clock::now();
-    TrajectoryFile::append(path, last, rows, engine.capture());
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+  };
+  std::vector<double> sequential;
+  DynamicState state10;
+  Series rows10;
+  std::int64_t last10 = 0;
+  for (std::size_t k = 1; k <= n; ++k) {
+    advance();
+    if (k == 11) {  // the 11th write, kept to be repeated onto the 10-write file
+      state10 = engine.capture();
+      rows10 = rows;
+      last10 = last;
+    }
+    sequential.push_back(timed([&] { TrajectoryFile::append(traj, last, rows, engine.capture()); }));
     rows.clear();
     last = engine.step_count();
-    if ((k + 1) % 500 == 0) std::fprintf(stderr, "  %zu snapshots\n", k + 1);
+    if (k == 10) copy_state(dir + "/traj", dir + "/traj10");
+    if (k % 500 == 0) std::fprintf(stderr, "  trajectory: %zu snapshots\n", k);
   }
-  const Window a = window(ms, 10), b = window(ms, snapshots);
-  std::uintmax_t bytes = fs::file_size(path);
-  for (const auto& e : fs::directory_iterator(path + ".seg")) bytes += e.file_size();
-  std::printf("per-write time, 200 grains, a snapshot every %lld steps, trajectory of %zu snapshots (%.1f MB)\n",
-              static_cast<long long>(steps), ms.size() + 1, static_cast<double>(bytes) / 1e6);
-  std::printf("snapshot 10 (writes 1..20):     mean %.3f ms, median %.3f ms\n", a.mean_ms, a.median_ms);
-  std::printf("snapshot %zu (writes %zu..%zu): mean %.3f ms, median %.3f ms\n", snapshots, snapshots - 9, snapshots + 10,
-              b.mean_ms, b.median_ms);
-  std::printf("ratio (mean) %.3f, ratio (median) %.3f\n", b.mean_ms / a.mean_ms, b.median_ms / a.median_ms);
-  // the file reads back whole
-  const TrajectoryFile file(path);
-  const auto stored = file.snapshot_steps();
-  if (stored.size() != ms.size() + 1 || file.series().size() == 0) {
-    std::fprintf(stderr, "bench_storage: the file holds %zu snapshots, expected %zu\n", stored.size(), ms.size() + 1);
+  std::vector<double> small, large;
+  for (int r = 0; r < 40; ++r) {
+    copy_state(dir + "/traj10", dir + "/try");
+    small.push_back(timed([&] { TrajectoryFile::append(dir + "/try/traj.h5", last10, rows10, state10); }));
+    advance();
+    large.push_back(timed([&] { TrajectoryFile::append(traj, last, rows, engine.capture()); }));
+    rows.clear();
+    last = engine.step_count();
+  }
+  std::uintmax_t bytes = fs::file_size(traj);
+  for (const auto& e : fs::directory_iterator(traj + ".seg")) bytes += e.file_size();
+  std::printf("trajectory: 200 grains, a snapshot every %lld steps, %zu snapshots at the end (%.1f MB)\n",
+              static_cast<long long>(steps), TrajectoryFile(traj).snapshot_steps().size(), static_cast<double>(bytes) / 1e6);
+  report("trajectory", n, sequential, small, large);
+
+  // --- the results file: one write per finished task of 16 replicas
+  const std::string res = dir + "/res/results.h5";
+  const std::vector<SlipRecord> slips{{0, 10.0, 11.0, 0.1, NAN}, {1, 30.0, 31.0, 0.2, NAN}};
+  auto task_rows = [](std::size_t task) {
+    std::vector<ReplicaResult> out(16);
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      ReplicaResult& r = out[k];
+      r.fork_step = static_cast<std::int64_t>(task);
+      r.omega = 1.0 + static_cast<double>(k);
+      r.alpha = 0.02;
+      r.tau = 10;
+      r.dx_top = r.response = r.norm = 1e-3 * static_cast<double>(k + 1);
+      for (int z = 0; z < 20; ++z) r.layers.push_back({z, 1e-4 * z});
+      r.computed_by = "slipfork bench on this host";
+    }
+    return out;
+  };
+  auto write = [&](const std::string& path, std::size_t task) {
+    const auto new_rows = task_rows(task);
+    return timed([&] { write_results(path, task > 1, "[job]\n", "job.toml", 0.005, slips, new_rows, {}, {}); });
+  };
+  sequential.clear();
+  for (std::size_t task = 1; task <= n; ++task) {
+    sequential.push_back(write(res, task));
+    if (task == 10) copy_state(dir + "/res", dir + "/res10");
+  }
+  small.clear();
+  large.clear();
+  for (int r = 0; r < 40; ++r) {
+    copy_state(dir + "/res10", dir + "/tryres");
+    small.push_back(write(dir + "/tryres/results.h5", 11));
+    large.push_back(write(res, n + 1 + static_cast<std::size_t>(r)));
+  }
+  const std::size_t stored = read_results(res).results.size();
+  std::printf("results: 16 replicas per task, %zu rows at the end\n", stored);
+  report("results", n, sequential, small, large);
+  if (stored != 16 * (n + 40)) {
+    std::fprintf(stderr, "bench_storage: the results file holds %zu rows, expected %zu\n", stored, 16 * (n + 40));
     return 1;
   }
-  file.snapshot(stored.back());
   fs::remove_all(dir);
   return 0;
 }

@@ -141,6 +141,32 @@ void write_atomically_from(const std::string& source, const std::string& path, c
   sync_directory_of(path);
 }
 
+void keep_as_segment(const std::string& path, const std::string& dir, const std::string& name) {
+  const std::string target = dir + "/" + name, tmp = target + ".tmp";
+  auto fail = [&path](int cause) {
+    throw IoError(path + ": cannot be written (" + cause_of_failure(cause, path) + "); it keeps its last complete version");
+  };
+  errno = 0;
+  if (::mkdir(dir.c_str(), 0755) == 0) {
+    sync_directory_of(dir);
+  } else if (errno != EEXIST) {
+    fail(errno);
+  }
+  ::unlink(tmp.c_str());
+  if (::link(path.c_str(), tmp.c_str()) != 0) {
+    const int cause = errno;
+    if (cause != EPERM && cause != EXDEV && cause != ENOTSUP && cause != EMLINK && cause != ENOSYS) fail(cause);
+    write_atomically_from(path, target, [](hid_t) {});
+    return;
+  }
+  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
+    const int cause = errno;
+    ::unlink(tmp.c_str());
+    fail(cause);
+  }
+  sync_directory_of(target);
+}
+
 Handle open_group(hid_t parent, const std::string& name) {
   return Handle(H5Gopen2(parent, name.c_str(), H5P_DEFAULT), H5Gclose, "open group " + name);
 }
@@ -191,8 +217,8 @@ std::vector<T> read_vector(hid_t parent, const std::string& name) {
 }
 
 template <class T>
-void create_extendible(hid_t parent, const std::string& name) {
-  const hsize_t dims[1] = {0}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {4096};
+void create_extendible(hid_t parent, const std::string& name, hsize_t chunk_size) {
+  const hsize_t dims[1] = {0}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {chunk_size};
   Handle space(H5Screate_simple(1, dims, maxdims), H5Sclose, "create dataspace");
   Handle props(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create property list");
   H5Pset_chunk(props, 1, chunk);
@@ -266,7 +292,7 @@ std::string read_string_attribute(hid_t object, const std::string& name) {
 #define SLIPFORK_H5_INSTANTIATE(T)                                                        \
   template void write_vector<T>(hid_t, const std::string&, const std::vector<T>&);       \
   template std::vector<T> read_vector<T>(hid_t, const std::string&);                     \
-  template void create_extendible<T>(hid_t, const std::string&);                         \
+  template void create_extendible<T>(hid_t, const std::string&, hsize_t);                \
   template void append_vector<T>(hid_t, const std::string&, const std::vector<T>&);      \
   template void write_attribute<T>(hid_t, const std::string&, const T&);                 \
   template T read_attribute<T>(hid_t, const std::string&);

@@ -83,6 +83,10 @@ void write_atomically_from(const std::string& source, const std::string& path, c
 // fsyncs the directory holding `path` (a rename or link in it is then
 // durable); IoError naming it otherwise.
 void sync_directory_of(const std::string& path);
+// Makes dir/name a hard link to the file `path` (a copy where the file system
+// has no hard links), durably: the directory is created and synced as
+// needed. IoError naming `path` and the cause otherwise.
+void keep_as_segment(const std::string& path, const std::string& dir, const std::string& name);
 // The cause of a failed write as write_atomically reports it.
 std::string failure_cause(int saved_errno, const std::string& path);
 
@@ -99,7 +103,7 @@ std::vector<T> read_vector(hid_t parent, const std::string& name);
 
 // Chunked, extendible 1-D dataset (time series).
 template <class T>
-void create_extendible(hid_t parent, const std::string& name);
+void create_extendible(hid_t parent, const std::string& name, hsize_t chunk = 4096);
 template <class T>
 void append_vector(hid_t parent, const std::string& name, const std::vector<T>& v);
 void truncate(hid_t parent, const std::string& name, std::size_t length);

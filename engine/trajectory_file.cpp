@@ -156,9 +156,6 @@ std::uint64_t new_trajectory_id() {
   return id == 0 ? 1 : id;
 }
 
-[[noreturn]] void write_failed(const std::string& path, int cause) {
-  throw IoError(path + ": cannot be written (" + h5::failure_cause(cause, path) + "); it keeps its last complete version");
-}
 
 }  // namespace
 
@@ -403,30 +400,7 @@ void write_main_body(hid_t file, std::uint64_t id, const std::string& base, cons
   write_snapshot(h5::create_group(h5::create_group(file, "snapshots"), snapshot_name(snapshot.step)), snapshot);
 }
 
-// Makes `name` in the segment directory a hard link to the current main file
-// (a copy where the file system has no hard links), durably.
-void keep_as_segment(const std::string& path, const std::string& name) {
-  const std::string dir = segment_dir(path), target = segment_path(path, name), tmp = target + ".tmp";
-  errno = 0;
-  if (::mkdir(dir.c_str(), 0755) == 0) {
-    h5::sync_directory_of(dir);
-  } else if (errno != EEXIST) {
-    write_failed(dir, errno);
-  }
-  ::unlink(tmp.c_str());
-  if (::link(path.c_str(), tmp.c_str()) != 0) {
-    const int cause = errno;
-    if (cause != EPERM && cause != EXDEV && cause != ENOTSUP && cause != EMLINK && cause != ENOSYS) write_failed(path, cause);
-    h5::write_atomically_from(path, target, [](hid_t) {});
-    return;
-  }
-  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
-    const int cause = errno;
-    ::unlink(tmp.c_str());
-    write_failed(path, cause);
-  }
-  h5::sync_directory_of(target);
-}
+void keep_as_segment(const std::string& path, const std::string& name) { h5::keep_as_segment(path, segment_dir(path), name); }
 
 void remove_segments_after(const std::string& path, std::int64_t step) {
   bool removed = false;

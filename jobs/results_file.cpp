@@ -1,8 +1,14 @@
 #include "jobs/results_file.hpp"
 
+#include <dirent.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <random>
 #include <stdexcept>
 
 #include "engine/config.hpp"
@@ -13,6 +19,10 @@ namespace slipfork {
 namespace {
 
 using h5::Handle;
+
+// Each write is a new file holding the rows of one task or a few: small
+// chunks, so a file is not mostly empty chunk space.
+constexpr hsize_t kChunk = 256;
 
 // The one list of result columns: reading, writing and creating walk it.
 template <class R, class Ints, class Doubles, class Int32s>
@@ -69,9 +79,9 @@ template <class Row, class Walk>
 void create_columns(hid_t group, Walk&& walk) {
   Row proto;
   walk(
-      proto, [&](const char* n, std::int64_t&) { h5::create_extendible<std::int64_t>(group, n); },
-      [&](const char* n, double&) { h5::create_extendible<double>(group, n); },
-      [&](const char* n, std::int32_t&) { h5::create_extendible<std::int32_t>(group, n); });
+      proto, [&](const char* n, std::int64_t&) { h5::create_extendible<std::int64_t>(group, n, kChunk); },
+      [&](const char* n, double&) { h5::create_extendible<double>(group, n, kChunk); },
+      [&](const char* n, std::int32_t&) { h5::create_extendible<std::int32_t>(group, n, kChunk); });
 }
 
 // Appends rows to the columns of a group walked by `walk`.
@@ -109,17 +119,17 @@ void create_version_2_parts(hid_t file) {
   const auto response = h5::read_vector<double>(results, "response");
   std::vector<double> norm(dx.size());
   for (std::size_t k = 0; k < dx.size(); ++k) norm[k] = dx[k] / response[k];
-  h5::create_extendible<double>(results, "norm");
+  h5::create_extendible<double>(results, "norm", kChunk);
   h5::append_vector(results, "norm", norm);
-  h5::create_extendible<std::int64_t>(results, "layer_count");
+  h5::create_extendible<std::int64_t>(results, "layer_count", kChunk);
   h5::append_vector(results, "layer_count", std::vector<std::int64_t>(dx.size(), 0));
   Handle layers = h5::create_group(file, "layers");
-  h5::create_extendible<std::int32_t>(layers, "z");
-  h5::create_extendible<double>(layers, "dx");
+  h5::create_extendible<std::int32_t>(layers, "z", kChunk);
+  h5::create_extendible<double>(layers, "dx", kChunk);
   Handle relax = h5::create_group(file, "relaxations");
   create_columns<RelaxResult>(relax, relax_columns);
-  h5::create_extendible<std::int64_t>(relax, "lag_count");
-  h5::create_extendible<double>(relax, "lag");
+  h5::create_extendible<std::int64_t>(relax, "lag_count", kChunk);
+  h5::create_extendible<double>(relax, "lag", kChunk);
   h5::create_extendible<double>(relax, "C");
 }
 
@@ -195,7 +205,7 @@ void create_provenance(hid_t file) {
   for (const char* group : {"results", "relaxations"}) {
     Handle g = h5::open_group(file, group);
     const std::size_t rows = h5::read_vector<std::int64_t>(g, "slip").size();
-    h5::create_extendible<std::int32_t>(g, "provenance");
+    h5::create_extendible<std::int32_t>(g, "provenance", kChunk);
     h5::append_vector(g, "provenance", std::vector<std::int32_t>(rows, -1));
   }
 }
@@ -237,18 +247,112 @@ void read_provenance(hid_t file, const char* group, std::vector<Row>& rows) {
 
 }  // namespace
 
-ResultsContent read_results(const std::string& path) {
-  h5::QuietErrors quiet;
+namespace {
+
+// The rows one file holds: results (with norm and layers from version 2),
+// relaxations and their provenance.
+void read_rows_of(hid_t file, std::int32_t version, ResultsContent& all) {
+  ResultsContent c;
+  Handle results = h5::open_group(file, "results");
+  c.results = read_rows<ReplicaResult>(results, result_columns);
+  if (version >= 2) {
+    const auto norm = h5::read_vector<double>(results, "norm");
+    const auto layer_count = h5::read_vector<std::int64_t>(results, "layer_count");
+    Handle layers = h5::open_group(file, "layers");
+    const auto z = h5::read_vector<std::int32_t>(layers, "z");
+    const auto dx = h5::read_vector<double>(layers, "dx");
+    std::size_t at = 0;
+    for (std::size_t row = 0; row < c.results.size(); ++row) {
+      ReplicaResult& r = c.results[row];
+      r.norm = norm.at(row);
+      for (std::int64_t k = 0; k < layer_count.at(row); ++k, ++at) r.layers.push_back({z.at(at), dx.at(at)});
+    }
+    Handle relax = h5::open_group(file, "relaxations");
+    c.relaxations = read_rows<RelaxResult>(relax, relax_columns);
+    const auto lag_count = h5::read_vector<std::int64_t>(relax, "lag_count");
+    const auto lag = h5::read_vector<double>(relax, "lag");
+    const auto C = h5::read_vector<double>(relax, "C");
+    at = 0;
+    for (std::size_t row = 0; row < c.relaxations.size(); ++row)
+      for (std::int64_t k = 0; k < lag_count.at(row); ++k, ++at) {
+        c.relaxations[row].lag.push_back(lag.at(at));
+        c.relaxations[row].C.push_back(C.at(at));
+      }
+    read_provenance(file, "results", c.results);
+    read_provenance(file, "relaxations", c.relaxations);
+  } else {
+    for (auto& r : c.results) r.norm = r.dx_top / r.response;
+  }
+  all.results.insert(all.results.end(), c.results.begin(), c.results.end());
+  all.relaxations.insert(all.relaxations.end(), c.relaxations.begin(), c.relaxations.end());
+}
+
+std::string segment_dir(const std::string& path) { return path + ".seg"; }
+
+std::string segment_name(std::int64_t index) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%012lld.h5", static_cast<long long>(index));
+  return buf;
+}
+
+// The segment files' write indices, ascending (names NNNNNNNNNNNN.h5 only).
+std::vector<std::int64_t> segment_indices(const std::string& path) {
+  std::vector<std::int64_t> out;
+  DIR* dir = ::opendir(segment_dir(path).c_str());
+  if (!dir) return out;
+  while (const dirent* e = ::readdir(dir)) {
+    const std::string name = e->d_name;
+    if (name.size() != 15 || name.substr(12) != ".h5" || name.substr(0, 12).find_first_not_of("0123456789") != std::string::npos)
+      continue;
+    out.push_back(std::stoll(name.substr(0, 12)));
+  }
+  ::closedir(dir);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+struct MainInfo {
+  std::int32_t version = 0;
+  std::int64_t index = 0;  // this file's write number (0 for files before segments)
+  std::uint64_t id = 0;
+  std::string base;
+};
+
+MainInfo main_info(hid_t file) {
+  MainInfo m;
+  m.version = h5::read_attribute<std::int32_t>(file, "format_version");
+  if (H5Aexists(file, "write_index") > 0) m.index = h5::read_attribute<std::int64_t>(file, "write_index");
+  if (H5Aexists(file, "results_id") > 0) m.id = h5::read_attribute<std::uint64_t>(file, "results_id");
+  if (H5Aexists(file, "base_segment") > 0) m.base = h5::read_string_attribute(file, "base_segment");
+  return m;
+}
+
+Handle open_hdf5(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) throw InputError(path + ": no such file");
   if (H5Fis_hdf5(path.c_str()) <= 0) throw InputError(path + ": not an HDF5 file (expected slipfork sweep results)");
   const hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   if (id < 0) throw InputError(path + ": cannot be read as HDF5 (truncated or damaged)");
-  Handle file(id, H5Fclose, "open " + path);
+  return Handle(id, H5Fclose, "open " + path);
+}
+
+std::uint64_t new_results_id() {
+  std::random_device device;
+  const std::uint64_t id = (static_cast<std::uint64_t>(device()) << 32) ^ device() ^ static_cast<std::uint64_t>(::getpid()) ^
+                           static_cast<std::uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+  return id == 0 ? 1 : id;
+}
+
+}  // namespace
+
+ResultsContent read_results(const std::string& path) {
+  h5::QuietErrors quiet;
+  Handle file = open_hdf5(path);
   ResultsContent c;
   try {
     if (h5::read_string_attribute(file, "format") != kResultsFormat) throw h5::Error("format");
-    const auto version = h5::read_attribute<std::int32_t>(file, "format_version");
+    const MainInfo info = main_info(file);
+    const auto version = info.version;
     if (version < 1 || version > kResultsFormatVersion)
       throw InputError(path + ": results format version " + std::to_string(version) + " is not one this slipfork reads (1 to " +
                        std::to_string(kResultsFormatVersion) + ")");
@@ -263,34 +367,24 @@ ResultsContent read_results(const std::string& path) {
     const auto window_start =
         version >= 2 ? h5::read_vector<double>(slips, "window_start") : std::vector<double>(index.size(), NAN);
     for (std::size_t k = 0; k < index.size(); ++k) c.slips.push_back({index[k], t0[k], t1[k], size[k], window_start.at(k)});
-    Handle results = h5::open_group(file, "results");
-    c.results = read_rows<ReplicaResult>(results, result_columns);
-    if (version >= 2) {
-      const auto norm = h5::read_vector<double>(results, "norm");
-      const auto layer_count = h5::read_vector<std::int64_t>(results, "layer_count");
-      Handle layers = h5::open_group(file, "layers");
-      const auto z = h5::read_vector<std::int32_t>(layers, "z");
-      const auto dx = h5::read_vector<double>(layers, "dx");
-      std::size_t at = 0;
-      for (std::size_t row = 0; row < c.results.size(); ++row) {
-        ReplicaResult& r = c.results[row];
-        r.norm = norm.at(row);
-        for (std::int64_t k = 0; k < layer_count.at(row); ++k, ++at) r.layers.push_back({z.at(at), dx.at(at)});
+    // the rows of every committed segment (an older write), then this file's
+    for (const auto n : segment_indices(path)) {
+      if (n >= info.index) continue;  // not committed: a link made by a write killed before its rename
+      const std::string name = segment_name(n), seg = segment_dir(path) + "/" + name;
+      try {
+        Handle part = open_hdf5(seg);
+        const MainInfo p = main_info(part);
+        if (name != info.base && p.id != info.id) continue;  // another results file's
+        read_rows_of(part, p.version, c);
+      } catch (const InputError& e) {
+        throw InputError(path + ": damaged results segment " + seg + " (" + e.what() + ")");
+      } catch (const h5::Error& e) {
+        throw InputError(path + ": damaged results segment " + seg + " (" + e.what() + ")");
+      } catch (const std::out_of_range&) {
+        throw InputError(path + ": damaged results segment " + seg + " (columns of different lengths)");
       }
-      Handle relax = h5::open_group(file, "relaxations");
-      c.relaxations = read_rows<RelaxResult>(relax, relax_columns);
-      const auto lag_count = h5::read_vector<std::int64_t>(relax, "lag_count");
-      const auto lag = h5::read_vector<double>(relax, "lag");
-      const auto C = h5::read_vector<double>(relax, "C");
-      at = 0;
-      for (std::size_t row = 0; row < c.relaxations.size(); ++row)
-        for (std::int64_t k = 0; k < lag_count.at(row); ++k, ++at) {
-          c.relaxations[row].lag.push_back(lag.at(at));
-          c.relaxations[row].C.push_back(C.at(at));
-        }
-    } else {
-      for (auto& r : c.results) r.norm = r.dx_top / r.response;
     }
+    read_rows_of(file, version, c);
     Handle failed = h5::open_group(file, "failed");
     const auto fslip = h5::read_vector<std::int64_t>(failed, "slip");
     const auto fstep = h5::read_vector<std::int64_t>(failed, "fork_step");
@@ -306,10 +400,6 @@ ResultsContent read_results(const std::string& path) {
         pos = end == std::string::npos ? messages.size() : end + 1;
       }
     }
-    if (version >= 2) {
-      read_provenance(file, "results", c.results);
-      read_provenance(file, "relaxations", c.relaxations);
-    }
   } catch (const h5::Error& e) {
     throw InputError(path + ": not slipfork sweep results (" + e.what() + ")");
   } catch (const std::out_of_range&) {
@@ -321,15 +411,47 @@ ResultsContent read_results(const std::string& path) {
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
                    const std::vector<RelaxResult>& new_relaxations, const std::vector<FailedTask>& failed) {
-  h5::write_atomically(path, exists, [&](hid_t file) {
-    if (!exists) {
-      h5::write_string_attribute(file, "format", kResultsFormat);
-      h5::write_string_attribute(file, "code_version", code_version());
+  // Each write makes a new small file with the rows of this write (and the
+  // slips, failed tasks and job, replaced), after hard-linking the previous
+  // one into PATH.seg/ as the segment of its write index: nothing written
+  // before is copied, and the rename of the new file commits (README).
+  std::int64_t index = 0;
+  std::string base;
+  std::uint64_t id = 0;
+  if (exists) {
+    MainInfo info;
+    {
+      h5::QuietErrors quiet;
+      Handle old = open_hdf5(path);
+      try {
+        info = main_info(old);
+      } catch (const h5::Error& e) {
+        throw InputError(path + ": not slipfork sweep results (" + e.what() + ")");
+      }
+    }
+    const std::string name = segment_name(info.index);
+    h5::keep_as_segment(path, segment_dir(path), name);
+    index = info.index + 1;
+    base = info.version < 3 ? name : info.base;
+    id = info.id != 0 ? info.id : new_results_id();
+  } else {
+    std::error_code ignored;
+    std::filesystem::remove_all(segment_dir(path), ignored);  // another results file's segments
+    id = new_results_id();
+  }
+  h5::write_atomically(path, false, [&](hid_t file) {
+    h5::write_string_attribute(file, "format", kResultsFormat);
+    h5::write_string_attribute(file, "code_version", code_version());
+    h5::write_attribute<std::int64_t>(file, "write_index", index);
+    h5::write_attribute<std::uint64_t>(file, "results_id", id);
+    if (!base.empty()) h5::write_string_attribute(file, "base_segment", base);
+    {
       Handle results = h5::create_group(file, "results");
       create_columns<ReplicaResult>(results, result_columns);
     }
-    if (!exists || h5::read_attribute<std::int32_t>(file, "format_version") < 2) create_version_2_parts(file);
+    create_version_2_parts(file);
     create_provenance(file);
+
     append_provenance(file, "results", new_results);
     append_provenance(file, "relaxations", new_relaxations);
     h5::write_attribute<std::int32_t>(file, "format_version", kResultsFormatVersion);

@@ -1,6 +1,7 @@
 // results.h5: what a sweep has computed. Every row is one perturbed
-// replica; written by copy and rename (rank 0 is the only writer), so a kill
-// at any moment leaves the last complete version.
+// replica; each write is a new small file committed by a rename, the earlier
+// ones kept as segments in results.h5.seg/ (rank 0 is the only writer), so a
+// kill at any moment leaves the last complete version.
 #pragma once
 #include <cmath>
 #include <cstdint>
@@ -15,7 +16,10 @@ constexpr const char* kResultsFormat = "slipfork-results";
 // Version 2 added layer profiles, relaxation replicas, the fork window of
 // each slip and the normalisation of each response; version 1 files are read
 // (without them) and upgraded in place when a sweep continues them.
-constexpr int kResultsFormatVersion = 2;
+// Version 3: each write is a new small file, the older ones segments in
+// PATH.seg/ (README, "Sweep jobs"); versions 1 and 2 are read, and continued
+// with the old file kept whole as the base segment.
+constexpr int kResultsFormatVersion = 3;
 
 struct SlipRecord {
   std::int64_t index = 0;  // position in the trajectory's slip catalogue

@@ -24,8 +24,13 @@ trajectory (root attribute format = "slipfork-trajectory", format_version = 2; 1
               grain arrays x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, image_x,
               image_y, ...; plate = [X, Z, V_X, V_Z, F_X, F_Z, X_a(0), build_X, build_Z];
               attributes step, checksum
-results (root attribute format = "slipfork-results", format_version = 2)
-  attributes  job (the job file's text), job_origin, dt
+results (root attribute format = "slipfork-results", format_version = 3; 1 and 2 are read too)
+  results.h5 holds the rows of the newest write (and the whole /slips and /failed); the rows
+  of every earlier write are in results.h5.seg/NNNNNNNNNNNN.h5 (a former results.h5, same
+  layout), numbered by write: the committed ones are numbered below results.h5's write_index
+  and carry its results_id (or are named by its base_segment: a whole version-1/2 file);
+  read_results below gathers them.
+  attributes  job (the job file's text), job_origin, dt, write_index, results_id
   /results    one row per perturbed replica: slip, fork_step, t (fork time), kind, shape,
               alpha, omega, tau, k, dx_top, dz_top, response, norm, layer_count
   /layers     z, dx: the layer profiles of the rows, layer_count values per row, in row order
@@ -109,18 +114,41 @@ def read_trajectory(path):
             part.close()
 
 
+def results_parts(path, f):
+    """The committed files of a results file, oldest first, results.h5 itself last."""
+    index = int(f.attrs.get("write_index", 0))
+    ident = f.attrs.get("results_id", 0)
+    base = text(f.attrs["base_segment"]) if "base_segment" in f.attrs else ""
+    names = os.listdir(path + ".seg") if os.path.isdir(path + ".seg") else []
+    out = []
+    for name in sorted(n for n in names if re.fullmatch(r"[0-9]{12}\.h5", n)):
+        if int(name[:12]) >= index:
+            continue  # not committed
+        seg = h5py.File(os.path.join(path + ".seg", name), "r")
+        if name != base and seg.attrs.get("results_id", 0) != ident:
+            seg.close()
+            continue
+        out.append(seg)
+    return out + [f]
+
+
 def read_results(path):
     with h5py.File(path, "r") as f:
         assert text(f.attrs["format"]) == "slipfork-results", path + ": not slipfork results"
-        r = f["results"]
-        print("replicas: %d" % len(r["slip"]))
-        if len(r["slip"]):
+        files = results_parts(path, f)
+        print("replicas: %d" % sum(len(p["results"]["slip"]) for p in files))
+        with_rows = [p["results"] for p in files if len(p["results"]["slip"])]
+        if with_rows:
+            r = with_rows[0]
             kind = int(r["kind"][0])
             print("first row: slip %d, fork time %.17g, kind %s, shape %s, omega %.17g, response %.17g"
                   % (r["slip"][0], r["t"][0], KINDS[kind], SHAPES[int(r["shape"][0])], r["omega"][0],
                      r["response"][0]))
+        relaxations = sum(len(p["relaxations"]["slip"]) for p in files if "relaxations" in p)
         print("slips: %d, relaxation replicas: %d, failed tasks: %d"
-              % (len(f["slips"]["index"]), len(f["relaxations"]["slip"]), len(f["failed"]["slip"])))
+              % (len(f["slips"]["index"]), relaxations, len(f["failed"]["slip"])))
+        for part in files[:-1]:
+            part.close()
 
 
 if __name__ == "__main__":
