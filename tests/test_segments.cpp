@@ -12,6 +12,7 @@
 #include "engine/snapshot.hpp"
 #include "engine/trajectory_file.hpp"
 #include "jobs/commands.hpp"
+#include "jobs/results_file.hpp"
 #include "scenes.hpp"
 
 using namespace slipfork;
@@ -163,5 +164,48 @@ TEST_CASE("a version-1 file is read as it is and resumed bit for bit, also from 
   REQUIRE(run_slipfork("run --until 4 --out " + damaged, &err) == 0);
   CHECK(err.find("damaged") != std::string::npos);
   check_same(damaged, whole.out);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("results writes are segments: every row read back, an uncommitted link ignored, a damaged segment refused", "[segments]") {
+  const fs::path dir = scratch_dir("segments_results");
+  const std::string path = (dir / "results.h5").string();
+  const std::vector<SlipRecord> slips{{0, 1.0, 2.0, 0.1, NAN}};
+  std::vector<ReplicaResult> all;
+  for (int task = 0; task < 5; ++task) {
+    std::vector<ReplicaResult> rows(3);
+    for (int k = 0; k < 3; ++k) {
+      rows[k].fork_step = task;
+      rows[k].omega = 1.0 + k;
+      rows[k].norm = rows[k].response = rows[k].dx_top = 0.5;
+      rows[k].layers = {{0, 1e-3 * task}, {1, 2e-3 * k}};
+      rows[k].computed_by = "host " + std::to_string(task);
+    }
+    write_results(path, task > 0, "[job]\n", "job.toml", 0.005, slips, rows, {}, {});
+    all.insert(all.end(), rows.begin(), rows.end());
+  }
+  auto same = [&all](const ResultsContent& c) {
+    REQUIRE(c.results.size() == all.size());
+    for (std::size_t k = 0; k < all.size(); ++k) {
+      CHECK(c.results[k].fork_step == all[k].fork_step);
+      CHECK(c.results[k].omega == all[k].omega);
+      CHECK(c.results[k].computed_by == all[k].computed_by);
+      CHECK(c.results[k].layers.size() == 2);
+      CHECK(c.results[k].layers[0].dx == all[k].layers[0].dx);
+    }
+  };
+  same(read_results(path));
+  CHECK(read_results(path).slips.size() == 1);
+  // a write killed between its link and its rename: a link of results.h5 numbered as itself
+  REQUIRE(::link(path.c_str(), (path + ".seg/000000000004.h5").c_str()) == 0);
+  same(read_results(path));
+  // a damaged segment is refused, naming it
+  fs::resize_file(path + ".seg/000000000001.h5", 100);
+  try {
+    read_results(path);
+    FAIL("a damaged segment was read");
+  } catch (const InputError& e) {
+    CHECK(std::string(e.what()).find("000000000001.h5") != std::string::npos);
+  }
   fs::remove_all(dir);
 }
