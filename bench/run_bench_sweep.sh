@@ -96,7 +96,7 @@ declare -A wall tasks replicas cpu
 for p in $ranks_list; do
   dir=$work/P$p
   mkdir -p "$dir"
-  cp "$work/trajectory/traj.h5" "$work/trajectory/job.toml" "$dir/"
+  cp -r "$work/trajectory/traj.h5" "$work/trajectory/traj.h5.seg" "$work/trajectory/job.toml" "$dir/"  # the trajectory is traj.h5 and its segments
   if [[ $p = 1 ]]; then cmd=("$exe" sweep job.toml)
   else cmd=(mpirun --oversubscribe -np "$p" "$exe" sweep job.toml); fi
   t0=$(now)

@@ -208,6 +208,18 @@ TrajectoryFile::TrajectoryFile(const std::string& path) : path_(path) {
     throw InputError(path + ": trajectory format version " + std::to_string(header_.format_version) +
                      ", this slipfork reads versions 1 and " + std::to_string(kTrajectoryFormatVersion));
   header_.config = parse_config_text(header_.config_text, path + " (stored configuration)");
+  if (H5Aexists(file, "previous_step") > 0) {
+    const auto previous = h5::read_attribute<std::int64_t>(file, "previous_step");
+    const std::string base = H5Aexists(file, "base_segment") > 0 ? h5::read_string_attribute(file, "base_segment") : "";
+    struct stat st {};
+    const bool found = ::stat(segment_path(path, segment_name(previous)).c_str(), &st) == 0 ||
+                       (!base.empty() && ::stat(segment_path(path, base).c_str(), &st) == 0);
+    if (!found)  // a warning, not a refusal: the newest snapshot is still whole and usable
+      std::fprintf(stderr,
+                   "%s: warning: its earlier snapshots are missing (no %s): a trajectory is %s together with the folder "
+                   "%s; copy or move both\n",
+                   path.c_str(), segment_path(path, segment_name(previous)).c_str(), path.c_str(), segment_dir(path).c_str());
+  }
 }
 
 std::vector<std::int64_t> TrajectoryFile::snapshot_steps() const {
@@ -388,8 +400,11 @@ void copy_root_attributes(hid_t from, hid_t to, const std::vector<std::string>& 
 
 // The body of a version-2 main file: the identity attributes, the series rows
 // since the previous snapshot (checksummed) and the new snapshot.
-void write_main_body(hid_t file, std::uint64_t id, const std::string& base, const Series& rows, const DynamicState& snapshot) {
+void write_main_body(hid_t file, std::uint64_t id, const std::string& base, const Series& rows, const DynamicState& snapshot,
+                     std::int64_t previous_step = -1) {
   h5::write_attribute<std::int32_t>(file, "format_version", kTrajectoryFormatVersion);
+  // the snapshot before this one (in a segment): a reader can tell the folder is missing
+  if (previous_step >= 0) h5::write_attribute<std::int64_t>(file, "previous_step", previous_step);
   h5::write_attribute<std::uint64_t>(file, "trajectory_id", id);
   if (!base.empty()) h5::write_string_attribute(file, "base_segment", base);
   Handle series = h5::create_group(file, "series");
@@ -465,7 +480,7 @@ void TrajectoryFile::append(const std::string& path, std::int64_t keep_until_ste
   h5::write_atomically(path, false, [&](hid_t file) {
     copy_root_attributes(old, file, {"format_version", "trajectory_id", "base_segment"});
     if (H5Ocopy(old, "scene", file, "scene", H5P_DEFAULT, H5P_DEFAULT) < 0) throw h5::Error("HDF5: cannot copy the scene");
-    write_main_body(file, id, base, rows, snapshot);
+    write_main_body(file, id, base, rows, snapshot, keep_until_step);
   });
 }
 
