@@ -91,6 +91,22 @@ std::string cause_of_failure(int saved_errno, const std::string& path) {
 }  // namespace
 
 void write_atomically(const std::string& path, bool from_existing, const std::function<void(hid_t)>& modify) {
+  write_atomically_from(from_existing ? path : std::string(), path, modify);
+}
+
+void sync_directory_of(const std::string& path) {
+  const auto slash = path.rfind('/');
+  try {
+    fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+  } catch (const WriteFailure& e) {
+    throw IoError(std::string(e.what()) + " (the new version of " + path + " may not survive a power loss)");
+  }
+}
+
+std::string failure_cause(int saved_errno, const std::string& path) { return cause_of_failure(saved_errno, path); }
+
+void write_atomically_from(const std::string& source, const std::string& path, const std::function<void(hid_t)>& modify) {
+  const bool from_existing = !source.empty();
   const std::string tmp = path + ".tmp";
   QuietErrors quiet;  // our own message names the file and the cause; HDF5's stack says no more
   try {
@@ -101,7 +117,7 @@ void write_atomically(const std::string& path, bool from_existing, const std::fu
       H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST);
       Handle file;
       if (from_existing) {
-        copy_file(path, tmp);
+        copy_file(source, tmp);
         file = Handle(H5Fopen(tmp.c_str(), H5F_ACC_RDWR, fapl), H5Fclose, "open " + tmp);
       } else {
         file = Handle(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose, "create " + tmp);
@@ -122,12 +138,33 @@ void write_atomically(const std::string& path, bool from_existing, const std::fu
     throw IoError(path + ": cannot be written (" + cause + "); it keeps its last complete version");
   }
   // the rename is durable once the directory is synced
-  const auto slash = path.rfind('/');
-  try {
-    fsync_path(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
-  } catch (const WriteFailure& e) {
-    throw IoError(std::string(e.what()) + " (the new version of " + path + " may not survive a power loss)");
+  sync_directory_of(path);
+}
+
+void keep_as_segment(const std::string& path, const std::string& dir, const std::string& name) {
+  const std::string target = dir + "/" + name, tmp = target + ".tmp";
+  auto fail = [&path](int cause) {
+    throw IoError(path + ": cannot be written (" + cause_of_failure(cause, path) + "); it keeps its last complete version");
+  };
+  errno = 0;
+  if (::mkdir(dir.c_str(), 0755) == 0) {
+    sync_directory_of(dir);
+  } else if (errno != EEXIST) {
+    fail(errno);
   }
+  ::unlink(tmp.c_str());
+  if (::link(path.c_str(), tmp.c_str()) != 0) {
+    const int cause = errno;
+    if (cause != EPERM && cause != EXDEV && cause != ENOTSUP && cause != EMLINK && cause != ENOSYS) fail(cause);
+    write_atomically_from(path, target, [](hid_t) {});
+    return;
+  }
+  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
+    const int cause = errno;
+    ::unlink(tmp.c_str());
+    fail(cause);
+  }
+  sync_directory_of(target);
 }
 
 Handle open_group(hid_t parent, const std::string& name) {
@@ -180,8 +217,8 @@ std::vector<T> read_vector(hid_t parent, const std::string& name) {
 }
 
 template <class T>
-void create_extendible(hid_t parent, const std::string& name) {
-  const hsize_t dims[1] = {0}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {4096};
+void create_extendible(hid_t parent, const std::string& name, hsize_t chunk_size) {
+  const hsize_t dims[1] = {0}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {chunk_size};
   Handle space(H5Screate_simple(1, dims, maxdims), H5Sclose, "create dataspace");
   Handle props(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "create property list");
   H5Pset_chunk(props, 1, chunk);
@@ -255,7 +292,7 @@ std::string read_string_attribute(hid_t object, const std::string& name) {
 #define SLIPFORK_H5_INSTANTIATE(T)                                                        \
   template void write_vector<T>(hid_t, const std::string&, const std::vector<T>&);       \
   template std::vector<T> read_vector<T>(hid_t, const std::string&);                     \
-  template void create_extendible<T>(hid_t, const std::string&);                         \
+  template void create_extendible<T>(hid_t, const std::string&, hsize_t);                \
   template void append_vector<T>(hid_t, const std::string&, const std::vector<T>&);      \
   template void write_attribute<T>(hid_t, const std::string&, const T&);                 \
   template T read_attribute<T>(hid_t, const std::string&);
