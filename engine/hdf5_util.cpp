@@ -1,10 +1,12 @@
 #include "engine/hdf5_util.hpp"
 
+#include <dirent.h>
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -165,6 +167,25 @@ void keep_as_segment(const std::string& path, const std::string& dir, const std:
     fail(cause);
   }
   sync_directory_of(target);
+}
+
+std::string segment_dir(const std::string& path) { return path + ".seg"; }
+
+std::vector<std::int64_t> numbered_files(const std::string& dir, const std::string& prefix) {
+  std::vector<std::int64_t> out;
+  DIR* folder = ::opendir(dir.c_str());
+  if (!folder) return out;
+  const std::size_t length = prefix.size() + 12 + 3;
+  while (const dirent* e = ::readdir(folder)) {
+    const std::string name = e->d_name;
+    if (name.size() != length || name.rfind(prefix, 0) != 0 || name.substr(length - 3) != ".h5") continue;
+    const std::string digits = name.substr(prefix.size(), 12);
+    if (digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    out.push_back(std::stoll(digits));
+  }
+  ::closedir(folder);
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 Handle open_group(hid_t parent, const std::string& name) {

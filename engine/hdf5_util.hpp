@@ -90,6 +90,12 @@ void keep_as_segment(const std::string& path, const std::string& dir, const std:
 // The cause of a failed write as write_atomically reports it.
 std::string failure_cause(int saved_errno, const std::string& path);
 
+// The folder of a file's segments: PATH.seg (trajectory and results files).
+std::string segment_dir(const std::string& path);
+// The numbers N of the files PREFIX + N (12 digits) + ".h5" in `dir`,
+// ascending; none when the folder does not exist.
+std::vector<std::int64_t> numbered_files(const std::string& dir, const std::string& prefix);
+
 Handle open_group(hid_t parent, const std::string& name);
 Handle create_group(hid_t parent, const std::string& name);
 bool exists(hid_t parent, const std::string& name);

@@ -1,6 +1,5 @@
 #include "engine/trajectory_file.hpp"
 
-#include <dirent.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -46,9 +45,8 @@ Handle open_file(const std::string& path) {
   return Handle(id, H5Fclose, "open " + path);
 }
 
-std::string segment_dir(const std::string& path) { return path + ".seg"; }
 std::string segment_name(std::int64_t step) { return snapshot_name(step) + ".h5"; }
-std::string segment_path(const std::string& path, const std::string& name) { return segment_dir(path) + "/" + name; }
+std::string segment_path(const std::string& path, const std::string& name) { return h5::segment_dir(path) + "/" + name; }
 
 std::uint64_t fnv1a(std::uint64_t h, const void* data, std::size_t n) {
   const auto* b = static_cast<const unsigned char*>(data);
@@ -95,21 +93,7 @@ MainInfo main_info(hid_t file) {
 }
 
 // The segment files' steps, ascending (names step_NNNNNNNNNNNN.h5 only).
-std::vector<std::int64_t> segment_steps(const std::string& path) {
-  std::vector<std::int64_t> steps;
-  DIR* dir = ::opendir(segment_dir(path).c_str());
-  if (!dir) return steps;
-  while (const dirent* e = ::readdir(dir)) {
-    const std::string name = e->d_name;
-    if (name.size() != 20 || name.rfind("step_", 0) != 0 || name.substr(17) != ".h5") continue;
-    const std::string digits = name.substr(5, 12);
-    if (digits.find_first_not_of("0123456789") != std::string::npos) continue;
-    steps.push_back(std::stoll(digits));
-  }
-  ::closedir(dir);
-  std::sort(steps.begin(), steps.end());
-  return steps;
-}
+std::vector<std::int64_t> segment_steps(const std::string& path) { return h5::numbered_files(h5::segment_dir(path), "step_"); }
 
 // The committed segments: those older than the main file's own snapshot (a
 // link made by a write that was killed before its commit names the main
@@ -218,7 +202,7 @@ TrajectoryFile::TrajectoryFile(const std::string& path) : path_(path) {
       std::fprintf(stderr,
                    "%s: warning: its earlier snapshots are missing (no %s): a trajectory is %s together with the folder "
                    "%s; copy or move both\n",
-                   path.c_str(), segment_path(path, segment_name(previous)).c_str(), path.c_str(), segment_dir(path).c_str());
+                   path.c_str(), segment_path(path, segment_name(previous)).c_str(), path.c_str(), h5::segment_dir(path).c_str());
   }
 }
 
@@ -415,7 +399,7 @@ void write_main_body(hid_t file, std::uint64_t id, const std::string& base, cons
   write_snapshot(h5::create_group(h5::create_group(file, "snapshots"), snapshot_name(snapshot.step)), snapshot);
 }
 
-void keep_as_segment(const std::string& path, const std::string& name) { h5::keep_as_segment(path, segment_dir(path), name); }
+void keep_as_segment(const std::string& path, const std::string& name) { h5::keep_as_segment(path, h5::segment_dir(path), name); }
 
 void remove_segments_after(const std::string& path, std::int64_t step) {
   bool removed = false;
@@ -429,7 +413,7 @@ void remove_segments_after(const std::string& path, std::int64_t step) {
 void TrajectoryFile::create(const std::string& path, const TrajectoryHeader& header, const SceneGeometry& geometry,
                             const Series& rows, const DynamicState& snapshot) {
   std::error_code ignored;
-  std::filesystem::remove_all(segment_dir(path), ignored);  // another trajectory's segments
+  std::filesystem::remove_all(h5::segment_dir(path), ignored);  // another trajectory's segments
   h5::write_atomically(path, false, [&](hid_t file) {
     h5::write_string_attribute(file, "format", kTrajectoryFormat);
     h5::write_string_attribute(file, "code_version", code_version());

@@ -1,6 +1,5 @@
 #include "jobs/results_file.hpp"
 
-#include <dirent.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -287,7 +286,6 @@ void read_rows_of(hid_t file, std::int32_t version, ResultsContent& all) {
   all.relaxations.insert(all.relaxations.end(), c.relaxations.begin(), c.relaxations.end());
 }
 
-std::string segment_dir(const std::string& path) { return path + ".seg"; }
 
 std::string segment_name(std::int64_t index) {
   char buf[32];
@@ -296,20 +294,7 @@ std::string segment_name(std::int64_t index) {
 }
 
 // The segment files' write indices, ascending (names NNNNNNNNNNNN.h5 only).
-std::vector<std::int64_t> segment_indices(const std::string& path) {
-  std::vector<std::int64_t> out;
-  DIR* dir = ::opendir(segment_dir(path).c_str());
-  if (!dir) return out;
-  while (const dirent* e = ::readdir(dir)) {
-    const std::string name = e->d_name;
-    if (name.size() != 15 || name.substr(12) != ".h5" || name.substr(0, 12).find_first_not_of("0123456789") != std::string::npos)
-      continue;
-    out.push_back(std::stoll(name.substr(0, 12)));
-  }
-  ::closedir(dir);
-  std::sort(out.begin(), out.end());
-  return out;
-}
+std::vector<std::int64_t> segment_indices(const std::string& path) { return h5::numbered_files(h5::segment_dir(path), ""); }
 
 struct MainInfo {
   std::int32_t version = 0;
@@ -370,7 +355,7 @@ ResultsContent read_results(const std::string& path) {
     // the rows of every committed segment (an older write), then this file's
     for (const auto n : segment_indices(path)) {
       if (n >= info.index) continue;  // not committed: a link made by a write killed before its rename
-      const std::string name = segment_name(n), seg = segment_dir(path) + "/" + name;
+      const std::string name = segment_name(n), seg = h5::segment_dir(path) + "/" + name;
       try {
         Handle part = open_hdf5(seg);
         const MainInfo p = main_info(part);
@@ -430,13 +415,13 @@ void write_results(const std::string& path, bool exists, const std::string& job_
       }
     }
     const std::string name = segment_name(info.index);
-    h5::keep_as_segment(path, segment_dir(path), name);
+    h5::keep_as_segment(path, h5::segment_dir(path), name);
     index = info.index + 1;
     base = info.version < 3 ? name : info.base;
     id = info.id != 0 ? info.id : new_results_id();
   } else {
     std::error_code ignored;
-    std::filesystem::remove_all(segment_dir(path), ignored);  // another results file's segments
+    std::filesystem::remove_all(h5::segment_dir(path), ignored);  // another results file's segments
     id = new_results_id();
   }
   h5::write_atomically(path, false, [&](hid_t file) {
