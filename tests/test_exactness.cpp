@@ -12,6 +12,7 @@
 #include "engine/trajectory_file.hpp"
 #include "jobs/commands.hpp"
 #include "scenes.hpp"
+#include "trajectory_helpers.hpp"
 
 using namespace slipfork;
 using namespace slipfork::testing;
@@ -108,18 +109,7 @@ TEST_CASE("slipfork run resumed from its file equals an uninterrupted run", "[ex
   rest.overrides.clear();  // resume with the stored configuration
   REQUIRE(run_command(rest) == 0);
 
-  TrajectoryFile a(whole.out), b(rest.out);
-  REQUIRE(a.snapshot_steps() == b.snapshot_steps());
-  for (const auto step : a.snapshot_steps()) {
-    const std::string report = divergence(a.snapshot(step), b.snapshot(step));
-    INFO("snapshot at step " << step << ":\n" << report);
-    CHECK(report.empty());
-  }
-  const Series sa = a.series(), sb = b.series();
-  CHECK(sa.step == sb.step);
-  CHECK(sa.X == sb.X);
-  CHECK(sa.V_x == sb.V_x);
-  CHECK(sa.kinetic_energy == sb.kinetic_energy);
+  check_same_trajectory(whole.out, rest.out);
   fs::remove_all(dir);
 }
 

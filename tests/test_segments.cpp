@@ -14,6 +14,7 @@
 #include "jobs/commands.hpp"
 #include "jobs/results_file.hpp"
 #include "scenes.hpp"
+#include "trajectory_helpers.hpp"
 
 using namespace slipfork;
 using namespace slipfork::testing;
@@ -51,20 +52,6 @@ void write_version_1(const std::string& from, const std::string& to) {
     h5::create_extendible<double>(series, name);
     h5::append_vector(series, name, *v);
   }
-}
-
-void check_same(const std::string& a_path, const std::string& b_path) {
-  const TrajectoryFile a(a_path), b(b_path);
-  REQUIRE(a.snapshot_steps() == b.snapshot_steps());
-  for (const auto step : a.snapshot_steps()) {
-    const std::string report = divergence(a.snapshot(step), b.snapshot(step));
-    INFO("snapshot at step " << step << ":\n" << report);
-    CHECK(report.empty());
-  }
-  const Series sa = a.series(), sb = b.series();
-  CHECK(sa.step == sb.step);
-  CHECK(sa.X == sb.X);
-  CHECK(sa.kinetic_energy == sb.kinetic_energy);
 }
 
 }  // namespace
@@ -141,7 +128,7 @@ TEST_CASE("a version-1 file is read as it is and resumed bit for bit, also from 
   const std::string v1 = (dir / "v1.h5").string();
   write_version_1(part.out, v1);
   CHECK(TrajectoryFile(v1).header().format_version == 1);
-  check_same(v1, part.out);
+  check_same_trajectory(v1, part.out);
 
   // resumed: the old file becomes the base segment, untouched
   const std::string v1_copy = (dir / "v1_copy.h5").string();
@@ -149,7 +136,7 @@ TEST_CASE("a version-1 file is read as it is and resumed bit for bit, also from 
   RunOptions resume{"", {}, 4.0, v1, 0.5, 10};
   REQUIRE(run_command(resume) == 0);
   CHECK(TrajectoryFile(v1).header().format_version == kTrajectoryFormatVersion);
-  check_same(v1, whole.out);
+  check_same_trajectory(v1, whole.out);
 
   // a version-1 file whose newest snapshot is damaged resumes from the one before
   const std::string damaged = (dir / "damaged.h5").string();
@@ -163,7 +150,7 @@ TEST_CASE("a version-1 file is read as it is and resumed bit for bit, also from 
   std::string err;
   REQUIRE(run_slipfork("run --until 4 --out " + damaged, &err) == 0);
   CHECK(err.find("damaged") != std::string::npos);
-  check_same(damaged, whole.out);
+  check_same_trajectory(damaged, whole.out);
   fs::remove_all(dir);
 }
 
