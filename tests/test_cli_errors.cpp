@@ -13,19 +13,13 @@
 #include "engine/prepare.hpp"
 #include "engine/trajectory_file.hpp"
 #include "scenes.hpp"
+#include "sweep_helpers.hpp"  // read_text
 
 using namespace slipfork;
 using namespace slipfork::testing;
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string read_all(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 const std::string kScene = "--set grains.n=200 --set box.lx=8 --set box.ly=5 ";
 
@@ -81,11 +75,11 @@ TEST_CASE("bad input against an existing file exits 2 and leaves the file untouc
   const fs::path dir = scratch_dir("cli_file");
   const std::string traj = (dir / "t.h5").string();
   REQUIRE(run_slipfork("run " + kScene + "--until 1 --snapshot-every 0.5 --out " + traj) == 0);
-  const std::string before = read_all(traj);
+  const std::string before = read_text(traj);
   const auto mtime = fs::last_write_time(traj);
   const std::string foreign = (dir / "notes.txt").string();
   std::ofstream(foreign) << "not a trajectory\n";
-  const std::string foreign_before = read_all(foreign);
+  const std::string foreign_before = read_text(foreign);
 
   const std::vector<Case> cases = {
       {"resume with a conflicting configuration", "run --set contact.mu=0.3 --until 2 --out " + traj, "contact.mu"},
@@ -105,9 +99,9 @@ TEST_CASE("bad input against an existing file exits 2 and leaves the file untouc
       INFO(c.what << ": " << err);
       CHECK(code == 2);
       CHECK(err.find(c.expected) != std::string::npos);
-      CHECK(read_all(traj) == before);
+      CHECK(read_text(traj) == before);
       CHECK(fs::last_write_time(traj) == mtime);
-      CHECK(read_all(foreign) == foreign_before);
+      CHECK(read_text(foreign) == foreign_before);
       CHECK_FALSE(fs::exists(dir / "x.data"));
     }
   }
@@ -148,7 +142,7 @@ TEST_CASE("an overlap above the guard stops the run with exit 3, the last snapsh
   Series rows;
   rows.record(engine);
   TrajectoryFile::create(traj, header, engine.geometry(), rows, state);
-  const std::string before = read_all(traj);
+  const std::string before = read_text(traj);
 
   std::string err;
   const int code = run_slipfork("run --until 1 --out " + traj, &err);
@@ -158,7 +152,7 @@ TEST_CASE("an overlap above the guard stops the run with exit 3, the last snapsh
   CHECK(err.find("grain 0") != std::string::npos);
   CHECK(err.find("overlap") != std::string::npos);
   CHECK(err.find("last good snapshot, step 0") != std::string::npos);
-  CHECK(read_all(traj) == before);
+  CHECK(read_text(traj) == before);
   fs::remove_all(dir);
 }
 

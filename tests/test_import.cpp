@@ -14,19 +14,13 @@
 #include "engine/lammps_import.hpp"
 #include "engine/trajectory_file.hpp"
 #include "scenes.hpp"
+#include "sweep_helpers.hpp"  // read_text
 
 using namespace slipfork;
 using namespace slipfork::testing;
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::vector<std::string> split_lines(const std::string& text) {
   std::vector<std::string> out;
@@ -106,7 +100,7 @@ TEST_CASE("export, import and export again give the same data file byte for byte
   REQUIRE(run_slipfork("run --from-data " + e.data.string() + " " + kBox + " --until 1 --snapshot-every 1 --out " + b, &err) == 0);
   REQUIRE(run_slipfork("export " + b + " --at 0 --format lammps-data -o " + b_data) == 0);
 
-  const std::string original = slurp(e.data), again = slurp(b_data);
+  const std::string original = read_text(e.data), again = read_text(b_data);
   const auto first_eol = original.find('\n'), again_eol = again.find('\n');
   // Everything but the title line (step, t, X and anchor of the new
   // trajectory) is the same bytes: positions, image flags, diameters,
@@ -126,7 +120,7 @@ TEST_CASE("export, import and export again give the same data file byte for byte
   const std::string c = (dir / "c.h5").string(), c_data = (dir / "c.data").string();
   REQUIRE(run_slipfork("run --from-data " + b_data + " " + kBox + " --until 1 --out " + c) == 0);
   REQUIRE(run_slipfork("export " + c + " --at 0 --format lammps-data -o " + c_data) == 0);
-  CHECK(slurp(c_data) == again);
+  CHECK(read_text(c_data) == again);
 
   // The file records where it came from, and holds the full configuration.
   {
@@ -160,7 +154,7 @@ TEST_CASE("export, import and export again give the same data file byte for byte
     const std::string d = (dir / "d.h5").string(), d_data = (dir / "d.data").string();
     REQUIRE(run_slipfork("run --from-data " + still_data.string() + " " + kBox + " --until 0.1 --out " + d) == 0);
     REQUIRE(run_slipfork("export " + d + " --at 0 --format lammps-data -o " + d_data) == 0);
-    const auto again_lines = split_lines(slurp(d_data));
+    const auto again_lines = split_lines(read_text(d_data));
     REQUIRE(again_lines.size() > still.size());
     for (std::size_t k = 1; k < still.size(); ++k) CHECK(again_lines[k] == still[k]);
     for (std::size_t k = still.size() + 3; k < again_lines.size(); ++k) {
@@ -207,10 +201,10 @@ TEST_CASE("a run from data continues: driven to t = 2 with a finite series and w
 
   SECTION("refusals: an existing file, grains.n, the box") {
     std::string err;
-    const auto before = slurp(t);
+    const auto before = read_text(t);
     CHECK(run_slipfork("run --from-data " + e.data.string() + " " + kBox + " --until 3 --out " + t, &err) == 2);
     CHECK(err.find("not be a resume") != std::string::npos);
-    CHECK(slurp(t) == before);
+    CHECK(read_text(t) == before);
     const std::string u = (dir / "u.h5").string();
     CHECK(run_slipfork("run --from-data " + e.data.string() + " " + kBox + " --set grains.n=100 --until 1 --out " + u, &err) == 2);
     CHECK(err.find("grains.n") != std::string::npos);
@@ -232,7 +226,7 @@ TEST_CASE("a run from data continues: driven to t = 2 with a finite series and w
 TEST_CASE("bad data files exit 2 naming the line and create no trajectory", "[import]") {
   const Exported& e = exported();
   const fs::path dir = scratch_dir("import_bad");
-  const auto good = split_lines(slurp(e.data));
+  const auto good = split_lines(read_text(e.data));
   const std::size_t atoms = atoms_header(good);
   const std::size_t first_grain = atoms + 2, second_grain = atoms + 3;  // ids 1 and 2
   auto grain_field = [&](std::vector<std::string>& lines, std::size_t at, std::size_t field, const std::string& value) {
