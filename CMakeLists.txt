@@ -31,6 +31,7 @@ add_library(slipfork_core STATIC
   engine/neighbours.cpp
   engine/contact_batch.cpp
   engine/engine.cpp
+  engine/batched_engine.cpp
   engine/prepare.cpp
   engine/hdf5_util.cpp
   engine/snapshot.cpp

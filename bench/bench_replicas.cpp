@@ -40,9 +40,11 @@
 
 #include "analysis/correlation.hpp"
 #include "analysis/layers.hpp"
+#include "engine/batched_engine.hpp"
 #include "engine/config.hpp"
 #include "engine/engine.hpp"
 #include "engine/prepare.hpp"
+#include "engine/snapshot.hpp"
 #include "engine/trajectory_file.hpp"
 #include "replica/fork.hpp"
 #include "replica/perturbation.hpp"
@@ -52,6 +54,11 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double thread_cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 bool same_end(const slipfork::ReplicaEnd& a, double X, double Z) { return a.plate_X == X && a.plate_Z == Z; }
 
@@ -75,6 +82,10 @@ int main(int argc, char** argv) {
   long long every = 10, series_every = 20, corr_every = 10;
   int repeat = 7, frequencies = 16, cache_repeat = 3;
   double n_min = 1.0, n_max = 1000.0;
+  int batch_lanes = 13, batch_repeat = 3;
+  bool batched_only = false;
+  double batch_omega_min = 1.0, batch_omega_max = 9.0;
+  std::vector<int> batch_widths{4, 8, 12, 16};
   bool uncached = true;
   std::vector<std::string> overrides;
   CLI::App app{"bench_replicas: replica steps/s beside a driven step, skipped work, the reference cache"};
@@ -91,10 +102,17 @@ int main(int argc, char** argv) {
   app.add_option("--n-min", n_min, "fewest pulses of the cache sweep");
   app.add_option("--n-max", n_max, "most pulses of the cache sweep");
   app.add_flag("!--no-uncached", uncached, "skip the fresh-cache comparison");
+  app.add_flag("--batched-only", batched_only, "only the batched-vs-solo comparison (section 4)");
+  app.add_option("--batch-lanes", batch_lanes, "lanes of the batched-vs-solo comparison (the reference + P+ trains)");
+  app.add_option("--batch-repeat", batch_repeat, "repeats of the batched-vs-solo comparison (fastest counts)");
+  app.add_option("--batch-omega-min", batch_omega_min, "lowest frequency of the batch's trains");
+  app.add_option("--batch-omega-max", batch_omega_max, "highest frequency of the batch's trains");
+  app.add_option("--batch-widths", batch_widths, "other lane counts timed batched")->delimiter(',');
   app.add_option("--set", overrides, "configuration override KEY=VALUE");
   CLI11_PARSE(app, argc, argv);
   if (!(t0 >= 0) || !(tau > 0) || !(pulses > 0) || !(alpha > 0) || every < 1 || series_every < 1 || corr_every < 1 ||
-      repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min)) {
+      repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min) || batch_lanes < 2 ||
+      batch_repeat < 1 || !(batch_omega_min > 0) || !(batch_omega_max >= batch_omega_min)) {
     std::fprintf(stderr, "bench_replicas: need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, "
                          "--repeat, --frequencies, --n-min > 0; --n-max >= --n-min\n");
     return 2;
@@ -141,6 +159,7 @@ int main(int argc, char** argv) {
                 static_cast<long long>(pert_k));
     std::printf("relaxation window %.6g every %lld\n", tau, every);
 
+    if (!batched_only) {
     // ---- 1. side by side -------------------------------------------------
     // Bitwise checks first (untimed): a reference replica continues the driven
     // engine with the drive stopped; an alpha = 0 perturbation is the reference.
@@ -409,6 +428,89 @@ int main(int argc, char** argv) {
       std::printf("check_responses_identical_cached_fresh_and_repeated %d\n", identical ? 1 : 0);
     }
 
+    }  // sections 1-3
+
+    // ---- 4. batched replicas against the same replicas alone --------------
+    // The reference and batch_lanes - 1 P+ trains (alpha --alpha) at
+    // frequencies spaced evenly over [--batch-omega-min, --batch-omega-max]
+    // (the demo's range: all at k = 1), from this fork over tau: alone, one
+    // Engine each (set-up, steps), and as lanes of one BatchedEngine (set-up,
+    // steps); interleaved, the fastest of --batch-repeat counts. Every lane's
+    // final state must equal its solo run's bit for bit. Then the per-lane
+    // rate at other lane counts (--batch-widths).
+    // Timed in CPU seconds of this thread: on a shared machine wall time
+    // carries other work's noise, CPU time much less of it.
+    {
+      double cpu_clock = 0;
+      auto lane_pulses = [&](int lanes) {
+        std::vector<slipfork::Perturbation> out;
+        for (int l = 1; l < lanes; ++l) {
+          slipfork::Perturbation p = pert;
+          p.omega = lanes == 2 ? batch_omega_min
+                               : batch_omega_min + (batch_omega_max - batch_omega_min) * (l - 1) / (lanes - 2);
+          out.push_back(p);
+        }
+        return out;
+      };
+      auto run_batched = [&](const std::vector<slipfork::Perturbation>& ps) {
+        const slipfork::Engine prototype = slipfork::replica_engine(fork, 1);
+        slipfork::BatchedEngine batch(prototype, static_cast<int>(ps.size()) + 1);
+        for (std::size_t l = 0; l < ps.size(); ++l)
+          batch.set_plate_forcing(static_cast<int>(l) + 1,
+                                  slipfork::pulse_forcing(fork, ps[l], batch.step_count(), batch.dt()));
+        batch.run_steps(steps);
+        return batch;
+      };
+      auto run_alone = [&](const slipfork::Perturbation* p) {
+        slipfork::Engine e = slipfork::replica_engine(fork, 1);
+        if (p) slipfork::install_pulse(e, fork, *p);
+        e.run_steps(steps);
+        return e.capture();
+      };
+      const auto ps = lane_pulses(batch_lanes);
+      for (const auto& p : ps)
+        if (slipfork::step_divisor(p.omega, dt) != 1) throw slipfork::InputError("--batch-omega-max: every lane must have k = 1");
+      double t_solo = 1e300, t_batch = 1e300;
+      bool equal = true;
+      for (int r = 0; r < batch_repeat; ++r) {
+        cpu_clock = thread_cpu_seconds();
+        std::vector<slipfork::DynamicState> alone;
+        alone.push_back(run_alone(nullptr));
+        for (const auto& p : ps) alone.push_back(run_alone(&p));
+        t_solo = std::min(t_solo, (thread_cpu_seconds() - cpu_clock));
+        cpu_clock = thread_cpu_seconds();
+        const slipfork::BatchedEngine batch = run_batched(ps);
+        t_batch = std::min(t_batch, (thread_cpu_seconds() - cpu_clock));
+        for (int l = 0; l < batch_lanes; ++l)
+          equal = equal && slipfork::divergence(batch.capture(l), alone[static_cast<std::size_t>(l)]).empty();
+        if (r == 0)
+          std::printf("batch_list_builds %lld listed_pairs %zu\n", static_cast<long long>(batch.list_builds()),
+                      batch.listed_pairs());
+      }
+      const double replica_steps = static_cast<double>(batch_lanes) * static_cast<double>(steps);
+      std::printf("batch_lanes %d (the reference + %d P+ trains, omega %.6g .. %.6g, k = 1; padded to %d)\n", batch_lanes,
+                  batch_lanes - 1, batch_omega_min, batch_omega_max,
+                  slipfork::BatchedEngine::width_for(batch_lanes));
+      std::printf("solo_replica_steps_per_s %.1f\n", replica_steps / t_solo);
+      std::printf("batched_replica_steps_per_s %.1f\n", replica_steps / t_batch);
+      std::printf("# batch_width lanes replica_steps_per_s ratio_to_solo\n");
+      for (const int w : batch_widths) {
+        if (w < 2) continue;
+        const auto wps = lane_pulses(w);
+        double t = 1e300;
+        for (int r = 0; r < batch_repeat; ++r) {
+          cpu_clock = thread_cpu_seconds();
+          run_batched(wps);
+          t = std::min(t, (thread_cpu_seconds() - cpu_clock));
+        }
+        const double rate = static_cast<double>(w) * static_cast<double>(steps) / t;
+        std::printf("batch_width %d %.1f %.2f\n", w, rate, rate / (replica_steps / t_solo));
+      }
+      std::printf("batched_vs_solo %.2f\n", t_solo / t_batch);
+      std::printf("batched_equals_solo %s\n", equal ? "yes" : "no");
+      std::printf("check_batched_equals_solo %d\n", equal ? 1 : 0);
+    }
+
     const double wall = since(run_clock);
     std::printf("total_seconds %.2f\n", wall);
     // below 100 % the core was shared with other work: the timings are pessimistic
@@ -417,7 +519,12 @@ int main(int argc, char** argv) {
                       " --alpha " + fmt(alpha) + " --every " + std::to_string(every) + " --series-every " +
                       std::to_string(series_every) + " --corr-every " + std::to_string(corr_every) + " --repeat " +
                       std::to_string(repeat) + " --cache-repeat " + std::to_string(cache_repeat) + " --frequencies " + std::to_string(frequencies) + " --n-min " +
-                      fmt(n_min) + " --n-max " + fmt(n_max) + (uncached ? "" : " --no-uncached");
+                      fmt(n_min) + " --n-max " + fmt(n_max) + (uncached ? "" : " --no-uncached") +
+                      " --batch-lanes " + std::to_string(batch_lanes) + " --batch-repeat " + std::to_string(batch_repeat) +
+                      " --batch-omega-min " + fmt(batch_omega_min) + " --batch-omega-max " + fmt(batch_omega_max) + (batched_only ? " --batched-only" : "");
+    std::string widths;
+    for (const int w : batch_widths) widths += (widths.empty() ? "" : ",") + std::to_string(w);
+    cmd += " --batch-widths " + widths;
     for (const auto& o : overrides) cmd += " --set " + o;
     std::printf("reproduce: %s\n", cmd.c_str());
   } catch (const slipfork::InputError& e) {

@@ -50,6 +50,9 @@ class Engine {
   // perturbation); none by default, and then nothing is evaluated.
   using PlateForcing = std::function<void(std::int64_t step, double& fx, double& fz)>;
   void set_plate_forcing(PlateForcing forcing) { forcing_ = std::move(forcing); }
+  bool has_plate_forcing() const { return static_cast<bool>(forcing_); }
+  double drive_velocity() const { return vd_; }
+  double viscous_damping() const { return viscous_damping_; }
 
   std::int64_t step_count() const { return step_; }
   double time() const { return static_cast<double>(step_) * dt_; }

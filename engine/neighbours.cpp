@@ -67,6 +67,8 @@ void NeighbourList::build(const Particles& p, PeriodicBox box, double skin) {
       }
     }
     std::sort(row_scratch_.begin(), row_scratch_.end());
+    // fewer than 3 cells across a periodic direction visit a cell twice
+    row_scratch_.erase(std::unique(row_scratch_.begin(), row_scratch_.end()), row_scratch_.end());
     // carry over the history of pairs listed before (both rows sorted by j)
     int old = have_old ? row_start_[i] : 0;
     const int old_end = have_old ? row_start_[i + 1] : 0;

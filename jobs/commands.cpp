@@ -156,10 +156,11 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
   } else if (o.frames_format != "vtk" && o.frames_format != "xyz") {
     throw InputError("--frames-format '" + o.frames_format + "': expected vtk or xyz");
   }
+  const ReplicaMode mode = parse_replica_mode(o.replicas, "--replicas");
   const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
   print_fork(fork);
   ReferenceCache cache;
-  const Response r = respond(fork, p, cache);
+  const Response r = respond_all(fork, {p}, cache, mode).front();
   std::fprintf(stderr, "%s %s, omega = %.6g (n = %.4g pulses over tau = %g), alpha = %g; step dt/%lld\n",
                kind_name(p.kind).c_str(), shape_name(p.shape).c_str(), p.omega, p.omega * p.tau / (2 * std::numbers::pi), p.tau,
                p.alpha, static_cast<long long>(r.k));

@@ -38,6 +38,7 @@ struct ForkOptions {
   std::optional<double> omega, pulses;
   double alpha = 0;
   double tau = 10;
+  std::string replicas = "batched";  // or solo
   // Optional frames of the perturbed replica: every `frames_every` steps
   // (of the replica's dt / k) from the fork, as PREFIX_NNNNNN.vtp (+ .pvd)
   // or .xyz. Side output only: the CSV is computed exactly as without it.

@@ -14,6 +14,9 @@
 namespace slipfork {
 
 struct SweepJob {
+  // Not a key: `slipfork sweep --replicas solo` runs every replica alone
+  // (the same bits as batched; for comparison).
+  bool solo_replicas = false;
   std::string origin;  // the job file, or "built-in demo"
   std::string text;    // as given; stored in the results file
   // [trajectory]

@@ -10,6 +10,7 @@
 #include "jobs/commands.hpp"
 #include "jobs/reduce.hpp"
 #include "jobs/sweep.hpp"
+#include "replica/replica.hpp"
 
 using namespace slipfork;
 
@@ -59,6 +60,7 @@ int main(int argc, char** argv) {
   fork_cmd->add_option("--pulses", fork.pulses, "number of pulses over tau (omega = 2 pi n / tau)");
   fork_cmd->add_option("--alpha", fork.alpha, "amplitude relative to P0 or sigma(t)")->required();
   fork_cmd->add_option("--tau", fork.tau, "duration of the replica (default 10)");
+  fork_cmd->add_option("--replicas", fork.replicas, "batched (default) or solo: how the replica and its reference run; the same bits");
   fork_cmd->add_option("--frames-every", fork.frames_every, "write a frame of the perturbed replica every K of its steps");
   fork_cmd->add_option("--frames", fork.frames, "frame prefix: PREFIX_000000.vtp ... and PREFIX.pvd (or .xyz)");
   fork_cmd->add_option("--frames-format", fork.frames_format, "frame format: vtk (default) or xyz");
@@ -74,6 +76,8 @@ int main(int argc, char** argv) {
   auto* sweep_cmd = app.add_subcommand("sweep", "run (or continue) a sweep job under mpirun; the built-in demo without a job file");
   sweep_cmd->add_option("job", job_path, "job file (TOML)");
   bool sweep_dry_run = false;
+  std::string sweep_replicas = "batched";
+  sweep_cmd->add_option("--replicas", sweep_replicas, "batched (default) or solo: how a task runs its replicas; the same bits");
   sweep_cmd->add_flag("--dry-run", sweep_dry_run, "check the job and print its size (replicas, replica steps, CPU time); create nothing");
 
   TableOptions table;
@@ -133,7 +137,9 @@ int main(int argc, char** argv) {
     if (*series_cmd) return series_command(series_path, std::cout);
     if (*export_cmd) return export_command(exp);
     if (*fork_cmd) return fork_command(fork, std::cout);
-    if (*sweep_cmd) return sweep_command(job_path, std::cout, sweep_dry_run);
+    if (*sweep_cmd)
+      return sweep_command(job_path, std::cout, sweep_dry_run,
+                           parse_replica_mode(sweep_replicas, "--replicas") == ReplicaMode::Solo);
     if (*table_cmd) return table_command(table, std::cout);
     if (*resonance_cmd) return resonance_command(resonance_path, resonance_curve, std::cout);
     if (*spectra_cmd) return spectra_command(spectra_path, spectra_omega, std::cout);

@@ -149,10 +149,10 @@ TaskResult decode_result(const std::vector<double>& v) {
 TaskResult run_task(const SweepJob& job, const Task& task) {
   const TrajectoryFile file(job.trajectory);
   const ForkPoint fork = fork_at_step(file, task.fork_step);
-  ReferenceCache cache;
   TaskResult out;
   out.replica_steps = static_cast<double>(fork.replayed_steps);
   const double base_steps = job.tau / fork.config.run.dt;
+  std::vector<Perturbation> perturbations;
   for (const auto& spec : task.replicas) {
     Perturbation p;
     p.kind = spec.kind;
@@ -160,9 +160,17 @@ TaskResult run_task(const SweepJob& job, const Task& task) {
     p.alpha = spec.alpha;
     p.omega = spec.omega;
     p.tau = job.tau;
-    const std::size_t references_before = cache.runs();
-    const Response r = respond(fork, p, cache);
-    out.replica_steps += base_steps * static_cast<double>(r.k) * (cache.runs() > references_before ? 2.0 : 1.0);
+    perturbations.push_back(p);
+  }
+  // The fork's replicas together: batched by step divisor, one reference per k.
+  ReferenceCache cache;
+  const std::vector<Response> responses =
+      respond_all(fork, perturbations, cache, job.solo_replicas ? ReplicaMode::Solo : ReplicaMode::Batched);
+  std::set<std::int64_t> references;
+  for (std::size_t n = 0; n < task.replicas.size(); ++n) {
+    const ReplicaSpec& spec = task.replicas[n];
+    const Response& r = responses[n];
+    out.replica_steps += base_steps * static_cast<double>(r.k) * (references.insert(r.k).second ? 2.0 : 1.0);
     ReplicaResult row;
     row.slip = task.slip;
     row.fork_step = task.fork_step;
@@ -533,7 +541,7 @@ void print_job_size(const SweepJob& job, const Config& scene) {
 
 }  // namespace
 
-int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) {
+int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run, bool solo_replicas) {
   MPI_Init(nullptr, nullptr);
   int rank = 0, ranks = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
@@ -553,7 +561,8 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) 
   int code = 0;
   try {
     // Every rank reads the job (it is small); rank 0 alone checks files.
-    const SweepJob job = job_path.empty() ? demo_job() : load_job(job_path);
+    SweepJob job = job_path.empty() ? demo_job() : load_job(job_path);
+    job.solo_replicas = solo_replicas;
     if (rank == 0) {
       std::optional<Master> master;
       int ok = 0;

@@ -12,6 +12,7 @@ namespace slipfork {
 // Runs (or continues) the job; the built-in demo when job_path is empty.
 // Calls MPI_Init and MPI_Finalize. Prints the job's size first and the
 // advance-time table at the end; with dry_run only the size, creating nothing.
-int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run = false);
+// solo_replicas: every replica alone instead of batched (the same bits; for comparison).
+int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run = false, bool solo_replicas = false);
 
 }  // namespace slipfork

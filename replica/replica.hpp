@@ -3,6 +3,7 @@
 #pragma once
 #include <cstdint>
 #include <map>
+#include <string>
 #include <tuple>
 #include <vector>
 
@@ -17,6 +18,10 @@ namespace slipfork {
 // X_a(t). Time stays step x dt: the step count is scaled by k.
 Engine replica_engine(const ForkPoint& fork, std::int64_t k);
 
+// The perturbation's plate forcing for a replica whose pulse starts at
+// `first_step` of time step dt.
+Engine::PlateForcing pulse_forcing(const ForkPoint& fork, const Perturbation& perturbation, std::int64_t first_step,
+                                   double dt);
 // Installs the perturbation's forcing on a replica engine, from its current step.
 void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& perturbation);
 // The layer profile of an engine's grains: heights above the bottom plate,
@@ -43,6 +48,8 @@ ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const 
 class ReferenceCache {
  public:
   const ReplicaEnd& get(const ForkPoint& fork, std::int64_t k, double tau);
+  const ReplicaEnd* find(const ForkPoint& fork, std::int64_t k, double tau) const;
+  void put(const ForkPoint& fork, std::int64_t k, double tau, ReplicaEnd end);
   std::size_t runs() const { return runs_; }  // references actually computed
 
  private:
@@ -57,6 +64,19 @@ struct Response {
   std::int64_t k = 1;                   // step divisor used
 };
 Response respond(const ForkPoint& fork, const Perturbation& perturbation, ReferenceCache& cache);
+
+// How the replicas of one fork are run: each alone (Engine), or those that
+// share a step divisor k as lanes of one BatchedEngine. Both give the same
+// bits; solo stays for comparison.
+enum class ReplicaMode { Batched, Solo };
+ReplicaMode parse_replica_mode(const std::string& name, const std::string& what);  // batched|solo
+// The response to each perturbation, in order, as respond() gives it one by
+// one. Batched: the reference (unless cached) and the perturbed replicas of
+// one k run as lanes of batches of 16 or 8 while that many remain (fewer
+// would cost more than alone), the rest alone; when a lane's guard fires,
+// every replica is rerun alone, so errors are the solo engine's.
+std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& perturbations,
+                                  ReferenceCache& cache, ReplicaMode mode = ReplicaMode::Batched);
 
 // A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
 // steps over `window`. No layer profiles.

@@ -1,0 +1,616 @@
+#include "engine/batched_engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace slipfork {
+namespace {
+
+
+// Compiled for AVX-512, AVX2 and baseline x86-64, chosen at run time. Every
+// clone gives the same bits: IEEE operations lane by lane, no FMA (the build
+// turns contraction off), selects instead of branches.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SLIPFORK_LANE_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define SLIPFORK_LANE_CLONES
+#endif
+
+// Everything the force kernel reads and writes, as plain pointers.
+struct ForceArgs {
+  int ng, width;
+  const std::int32_t* row_start;
+  const std::int32_t* partner;
+  const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *contact_inv_mass;
+  double *fx, *fy, *fz, *tx, *ty, *tz, *sx, *sy, *sz;
+  double* scratch;  // kScratchRows x width
+  double* overlap;  // per lane: 1 when a touching pair came closer than the guard
+  double lx, ly, guard_sq, dt;
+  ContactParams law;
+};
+
+// Rows of the kernel's scratch: one pair's per-lane values.
+enum Scratch { kDx, kDy, kDz, kRsq, kS0, kS1, kS2, kR, kRinv, kCcel, kVtr1, kVtr2, kVtr3, kFs1, kFs2, kFs3, kFsSq, kFn,
+               kShrmag2, kRatio, kAfx, kAfy, kAfz, kAtx, kAty, kAtz, kScratchRows };
+
+// The solo engine's compute_forces (gather, law, scatter) for every lane at
+// once. Per lane, a touching pair does exactly what the solo engine does with
+// it, in the same order; a pair that does not touch is selected away. Each
+// loop runs over all L lanes, contiguous, and L is known at compile time, so
+// every loop vectorises at full width with no remainder.
+template <int L>
+__attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs& a) {
+  const ContactParams law = a.law;
+  const double dt = a.dt, lx = a.lx, ly = a.ly, hlx = 0.5 * a.lx, hly = 0.5 * a.ly;
+  const double* __restrict x = a.x;
+  const double* __restrict y = a.y;
+  const double* __restrict z = a.z;
+  const double* __restrict vx = a.vx;
+  const double* __restrict vy = a.vy;
+  const double* __restrict vz = a.vz;
+  const double* __restrict wx = a.wx;
+  const double* __restrict wy = a.wy;
+  const double* __restrict wz = a.wz;
+  double* __restrict fx = a.fx;
+  double* __restrict fy = a.fy;
+  double* __restrict fz = a.fz;
+  double* __restrict tx = a.tx;
+  double* __restrict ty = a.ty;
+  double* __restrict tz = a.tz;
+  double* __restrict overlap = a.overlap;
+  double* __restrict row[kScratchRows];
+  for (int r = 0; r < kScratchRows; ++r) row[r] = a.scratch + static_cast<std::size_t>(r) * L;
+  double* __restrict dx = row[kDx];
+  double* __restrict dy = row[kDy];
+  double* __restrict dz = row[kDz];
+  double* __restrict rsq = row[kRsq];
+  double* __restrict s0 = row[kS0];
+  double* __restrict s1 = row[kS1];
+  double* __restrict s2 = row[kS2];
+  double* __restrict tr_r = row[kR];
+  double* __restrict tr_rinv = row[kRinv];
+  double* __restrict tr_ccel = row[kCcel];
+  double* __restrict tr_vtr1 = row[kVtr1];
+  double* __restrict tr_vtr2 = row[kVtr2];
+  double* __restrict tr_vtr3 = row[kVtr3];
+  double* __restrict tr_fs1 = row[kFs1];
+  double* __restrict tr_fs2 = row[kFs2];
+  double* __restrict tr_fs3 = row[kFs3];
+  double* __restrict tr_fs_sq = row[kFsSq];
+  double* __restrict tr_fn = row[kFn];
+  double* __restrict tr_shrmag2 = row[kShrmag2];
+  double* __restrict ratio = row[kRatio];
+  double* __restrict afx = row[kAfx];
+  double* __restrict afy = row[kAfy];
+  double* __restrict afz = row[kAfz];
+  double* __restrict atx = row[kAtx];
+  double* __restrict aty = row[kAty];
+  double* __restrict atz = row[kAtz];
+  for (int i = 0; i < a.ng; ++i) {
+    const double ri = a.radius[i];
+    for (int l = 0; l < L; ++l) afx[l] = afy[l] = afz[l] = atx[l] = aty[l] = atz[l] = 0.0;
+    const std::size_t pi = static_cast<std::size_t>(i) * L;
+    for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
+      const int j = a.partner[k];
+      const double rj = a.radius[j];
+      const double radsum = ri + rj;
+      const double reach_sq = radsum * radsum;
+      const double guard = a.guard_sq * radsum * radsum;
+      const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
+      const double damp_t = meff * law.gamma_t;  // the same in every lane: its division is done once
+      const std::size_t pj = static_cast<std::size_t>(j) * L, pk = static_cast<std::size_t>(k) * L;
+      const double* __restrict xi = x + pi;
+      const double* __restrict xj = x + pj;
+      const double* __restrict yi = y + pi;
+      const double* __restrict yj = y + pj;
+      const double* __restrict zi = z + pi;
+      const double* __restrict zj = z + pj;
+      double* __restrict sx = a.sx + pk;
+      double* __restrict sy = a.sy + pk;
+      double* __restrict sz = a.sz + pk;
+      std::uint64_t touching = 0;  // 8 bytes like the doubles, so the loop vectorises at full width
+#pragma GCC ivdep
+      for (int l = 0; l < L; ++l) {
+        dx[l] = minimum_image(xi[l] - xj[l], lx, hlx);
+        dy[l] = minimum_image(yi[l] - yj[l], ly, hly);
+        dz[l] = zi[l] - zj[l];
+        rsq[l] = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
+        touching |= rsq[l] >= reach_sq ? 0 : 1;
+      }
+      if (touching == 0) {  // open in every lane: the springs are forgotten
+        for (int l = 0; l < L; ++l) sx[l] = sy[l] = sz[l] = 0.0;
+        continue;
+      }
+      // The trial law per lane; the cap's square root and division only
+      // when some touching lane slides (its value is not read otherwise).
+      std::uint64_t sliding = 0;
+#pragma GCC ivdep
+      for (int l = 0; l < L; ++l) {
+        const std::size_t u = pi + l, v = pj + l;
+        s0[l] = sx[l];
+        s1[l] = sy[l];
+        s2[l] = sz[l];
+        const TrialContact t = trial_contact(law, dt, dx[l], dy[l], dz[l], rsq[l], ri, rj, meff, vx[u] - vx[v],
+                                             vy[u] - vy[v], vz[u] - vz[v], wx[u], wy[u], wz[u], wx[v], wy[v], wz[v],
+                                             s0[l], s1[l], s2[l]);
+        tr_r[l] = t.r;
+        tr_rinv[l] = t.rinv;
+        tr_ccel[l] = t.ccel;
+        tr_vtr1[l] = t.vtr1;
+        tr_vtr2[l] = t.vtr2;
+        tr_vtr3[l] = t.vtr3;
+        tr_fs1[l] = t.fs1;
+        tr_fs2[l] = t.fs2;
+        tr_fs3[l] = t.fs3;
+        tr_fs_sq[l] = t.fs_sq;
+        tr_fn[l] = t.fn;
+        tr_shrmag2[l] = t.shrmag2;
+        sliding |= !(rsq[l] >= reach_sq) && slides(t) ? 1 : 0;
+      }
+      if (sliding) {
+#pragma GCC ivdep
+        for (int l = 0; l < L; ++l) ratio[l] = tr_fn[l] / std::sqrt(tr_fs_sq[l]);  // cap_ratio
+      } else {
+        for (int l = 0; l < L; ++l) ratio[l] = 1.0;
+      }
+#pragma GCC ivdep
+      for (int l = 0; l < L; ++l) {
+        const std::size_t v = pj + l;
+        const bool touch = !(rsq[l] >= reach_sq);
+        overlap[l] = touch && rsq[l] < guard ? 1.0 : overlap[l];
+        const TrialContact t{tr_r[l],  tr_rinv[l], tr_ccel[l], tr_vtr1[l],  tr_vtr2[l],    tr_vtr3[l], tr_fs1[l],
+                             tr_fs2[l], tr_fs3[l],  tr_fs_sq[l], tr_fn[l], tr_shrmag2[l], damp_t};
+        const ContactResult c = capped_contact(law, t, dx[l], dy[l], dz[l], ratio[l], s0[l], s1[l], s2[l]);
+        sx[l] = touch ? s0[l] : 0.0;
+        sy[l] = touch ? s1[l] : 0.0;
+        sz[l] = touch ? s2[l] : 0.0;
+        afx[l] = touch ? afx[l] + c.fx : afx[l];
+        afy[l] = touch ? afy[l] + c.fy : afy[l];
+        afz[l] = touch ? afz[l] + c.fz : afz[l];
+        atx[l] = touch ? atx[l] - ri * c.tx : atx[l];
+        aty[l] = touch ? aty[l] - ri * c.ty : aty[l];
+        atz[l] = touch ? atz[l] - ri * c.tz : atz[l];
+        fx[v] = touch ? fx[v] - c.fx : fx[v];
+        fy[v] = touch ? fy[v] - c.fy : fy[v];
+        fz[v] = touch ? fz[v] - c.fz : fz[v];
+        tx[v] = touch ? tx[v] - rj * c.tx : tx[v];
+        ty[v] = touch ? ty[v] - rj * c.ty : ty[v];
+        tz[v] = touch ? tz[v] - rj * c.tz : tz[v];
+      }
+    }
+#pragma GCC ivdep
+    for (int l = 0; l < L; ++l) {
+      fx[pi + l] += afx[l];
+      fy[pi + l] += afy[l];
+      fz[pi + l] += afz[l];
+      tx[pi + l] += atx[l];
+      ty[pi + l] += aty[l];
+      tz[pi + l] += atz[l];
+    }
+  }
+}
+
+// Velocity Verlet's half kick of the grains (and the drift when `drift`),
+// the solo engine's loops with the lane innermost.
+struct KickArgs {
+  int ng, width;
+  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
+  const double *fx, *fy, *fz, *tx, *ty, *tz, *inv_mass, *inv_inertia;
+  double dt;
+};
+
+template <int L>
+__attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a, bool drift) {
+  const double dt = a.dt, hdt = 0.5 * a.dt;
+  double* __restrict x = a.x;
+  double* __restrict y = a.y;
+  double* __restrict z = a.z;
+  double* __restrict vx = a.vx;
+  double* __restrict vy = a.vy;
+  double* __restrict vz = a.vz;
+  double* __restrict wx = a.wx;
+  double* __restrict wy = a.wy;
+  double* __restrict wz = a.wz;
+  const double* __restrict fx = a.fx;
+  const double* __restrict fy = a.fy;
+  const double* __restrict fz = a.fz;
+  const double* __restrict tx = a.tx;
+  const double* __restrict ty = a.ty;
+  const double* __restrict tz = a.tz;
+  for (int i = 0; i < a.ng; ++i) {
+    const double dtfm = hdt * a.inv_mass[i];
+    const double dtir = hdt * a.inv_inertia[i];
+    const std::size_t p = static_cast<std::size_t>(i) * L;
+#pragma GCC ivdep
+    for (int l = 0; l < L; ++l) {
+      const std::size_t u = p + l;
+      vx[u] += dtfm * fx[u];
+      vy[u] += dtfm * fy[u];
+      vz[u] += dtfm * fz[u];
+      if (drift) {
+        x[u] += dt * vx[u];
+        y[u] += dt * vy[u];
+        z[u] += dt * vz[u];
+      }
+      wx[u] += dtir * tx[u];
+      wy[u] += dtir * ty[u];
+      wz[u] += dtir * tz[u];
+    }
+  }
+}
+
+// One clone set per width: the kernels inline into each, compiled for its ISA.
+SLIPFORK_LANE_CLONES void lane_forces_8(const ForceArgs& a) { lane_forces_of_width<8>(a); }
+SLIPFORK_LANE_CLONES void lane_forces_16(const ForceArgs& a) { lane_forces_of_width<16>(a); }
+SLIPFORK_LANE_CLONES void lane_kick_8(const KickArgs& a, bool drift) { lane_kick_of_width<8>(a, drift); }
+SLIPFORK_LANE_CLONES void lane_kick_16(const KickArgs& a, bool drift) { lane_kick_of_width<16>(a, drift); }
+
+void lane_forces(const ForceArgs& a) { a.width == 8 ? lane_forces_8(a) : lane_forces_16(a); }
+void lane_kick(const KickArgs& a, bool drift) { a.width == 8 ? lane_kick_8(a, drift) : lane_kick_16(a, drift); }
+
+inline void wrap(double& x, std::int32_t& image, double l) {
+  if (x >= l) {
+    x -= l;
+    ++image;
+  } else if (x < 0) {
+    x += l;
+    --image;
+  }
+}
+
+inline double wrapped(double x, double l) { return x - l * std::floor(x / l); }
+
+}  // namespace
+
+BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
+    : lanes_(lanes), width_(width_for(lanes)) {
+  if (lanes < 1 || lanes > kMaxLanes) throw std::invalid_argument("BatchedEngine takes 1 to 16 lanes");
+  if (prototype.drive_velocity() != 0.0 || prototype.viscous_damping() != 0.0 || prototype.has_plate_forcing())
+    throw std::invalid_argument("BatchedEngine copies a replica engine: drive stopped, no damping, no forcing");
+  const Config& c = prototype.config();
+  const Particles& p = prototype.particles();
+  const TopPlate& plate = prototype.plate();
+  ng_ = p.n_grains;
+  nb_ = p.n_bottom;
+  nt_ = p.n_top;
+  n_ = p.total();
+  box_ = {c.box.lx, c.box.ly};
+  law_ = prototype.contact_params();
+  dt_ = prototype.dt();
+  // the solo engine's own expressions, so every constant has its bits
+  skin_ = c.neighbour.skin;
+  kd_ = c.drive.kd;
+  load_force_ = c.load.p0 * box_.lx * box_.ly;
+  overlap_guard_sq_ = (1.0 - c.guard.max_overlap) * (1.0 - c.guard.max_overlap);
+  anchor_ = prototype.anchor();  // constant: the drive is stopped
+  bottom_height_ = prototype.bottom_height();
+  plate_mass_ = plate.mass;
+  step_ = prototype.step_count();
+  prototype_state_ = prototype.capture();
+
+  radius_ = p.radius;
+  inv_mass_ = p.inv_mass;
+  inv_inertia_ = p.inv_inertia;
+  contact_inv_mass_ = p.contact_inv_mass;
+  offset_x_ = plate.offset_x;
+  offset_y_ = plate.offset_y;
+
+  const std::size_t L = static_cast<std::size_t>(width_);
+  auto spread = [L](const std::vector<double>& v, std::vector<double>& out) {
+    out.resize(v.size() * L);
+    for (std::size_t i = 0; i < v.size(); ++i) std::fill_n(out.begin() + i * L, L, v[i]);
+  };
+  spread(p.x, x_);
+  spread(p.y, y_);
+  spread(p.z, z_);
+  spread(p.vx, vx_);
+  spread(p.vy, vy_);
+  spread(p.vz, vz_);
+  spread(p.wx, wx_);
+  spread(p.wy, wy_);
+  spread(p.wz, wz_);
+  spread(p.fx, fx_);
+  spread(p.fy, fy_);
+  spread(p.fz, fz_);
+  spread(p.tx, tx_);
+  spread(p.ty, ty_);
+  spread(p.tz, tz_);
+  image_x_.resize(ng_ * L);
+  image_y_.resize(ng_ * L);
+  for (int i = 0; i < ng_; ++i) {
+    std::fill_n(image_x_.begin() + i * L, L, p.image_x[i]);
+    std::fill_n(image_y_.begin() + i * L, L, p.image_y[i]);
+  }
+  spread(prototype_state_.build_x, build_x_);
+  spread(prototype_state_.build_y, build_y_);
+  spread(prototype_state_.build_z, build_z_);
+  X_.assign(L, plate.X);
+  Z_.assign(L, plate.Z);
+  VX_.assign(L, plate.VX);
+  VZ_.assign(L, plate.VZ);
+  FX_.assign(L, plate.FX);
+  FZ_.assign(L, plate.FZ);
+  build_X_.assign(L, prototype_state_.build_X);
+  build_Z_.assign(L, prototype_state_.build_Z);
+  forcing_.assign(L, nullptr);
+  overlap_flag_.assign(L, 0);
+  rebuilding_.assign(L, 0);
+  worst_.assign(L, 0.0);
+
+  // The prototype's list is every lane's list: they all start at its build.
+  NeighbourList& list = const_cast<NeighbourList&>(prototype.neighbours());
+  row_start_ = list.row_start();
+  partner_ = list.partner();
+  spread(list.shear_x(), shear_x_);
+  spread(list.shear_y(), shear_y_);
+  spread(list.shear_z(), shear_z_);
+  reference_.resize(ng_, nb_, nt_);
+  reference_.radius = radius_;
+  for (int i = ng_; i < n_; ++i) {  // the bottom plate never moves
+    reference_.x[i] = p.x[i];
+    reference_.y[i] = p.y[i];
+    reference_.z[i] = p.z[i];
+  }
+  scratch_.assign(kScratchRows * L, 0.0);
+}
+
+void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing) {
+  forcing_.at(static_cast<std::size_t>(lane)) = std::move(forcing);
+}
+
+void BatchedEngine::place_top_plates() {
+  const int first = ng_ + nb_;
+  for (int k = 0; k < nt_; ++k)
+    for (int l = 0; l < width_; ++l) {
+      const std::size_t u = at(first + k, l);
+      x_[u] = wrapped(offset_x_[k] + X_[l], box_.lx);
+      y_[u] = offset_y_[k];
+      z_[u] = Z_[l];
+      vx_[u] = VX_[l];
+      vz_[u] = VZ_[l];
+    }
+}
+
+void BatchedEngine::mark_rebuilds() {
+  // The solo engine's skin test, per lane; the lane innermost so it vectorises.
+  const double limit = 0.25 * skin_ * skin_;
+  std::fill(worst_.begin(), worst_.end(), 0.0);
+  for (int i = 0; i < ng_; ++i) {
+    const std::size_t p = at(i, 0);
+    for (int l = 0; l < width_; ++l) {
+      const std::size_t u = p + l;
+      const double dx = x_[u] - build_x_[u], dy = y_[u] - build_y_[u], dz = z_[u] - build_z_[u];
+      worst_[l] = std::max(worst_[l], dx * dx + dy * dy + dz * dz);
+    }
+  }
+  for (int l = 0; l < width_; ++l) {
+    const double dX = X_[l] - build_X_[l], dZ = Z_[l] - build_Z_[l];
+    rebuilding_[l] = dX * dX + dZ * dZ > limit || worst_[l] > limit;
+  }
+}
+
+void BatchedEngine::rebuild_lane(int l) {
+  for (int i = 0; i < ng_; ++i) {
+    const std::size_t u = at(i, l);
+    wrap(x_[u], image_x_[u], box_.lx);
+    wrap(y_[u], image_y_[u], box_.ly);
+    build_x_[u] = x_[u];
+    build_y_[u] = y_[u];
+    build_z_[u] = z_[u];
+  }
+  build_X_[l] = X_[l];
+  build_Z_[l] = Z_[l];
+}
+
+void BatchedEngine::rebuild_shared_list() {
+  // Reference positions: per coordinate, the middle of the lanes' build
+  // positions (relative to lane 0 at the nearest image). Every lane's solo
+  // list holds the pairs closer than r_i + r_j + skin at its own build
+  // positions, which lie within `spread` of the reference; widening the skin
+  // by 2 spread (and a margin far above rounding) lists a superset of all.
+  double spread_sq = 0;
+  auto middle = [&](const double* b, double l, double& mid) {
+    // b: one coordinate of one particle over the lanes; l = 0: not periodic
+    double lo = 0, hi = 0;
+    for (int q = 1; q < width_; ++q) {
+      const double d = l > 0 ? minimum_image(b[q] - b[0], l, 0.5 * l) : b[q] - b[0];
+      lo = std::min(lo, d);
+      hi = std::max(hi, d);
+    }
+    mid = b[0] + 0.5 * (lo + hi);
+    if (l > 0) mid = wrapped(mid, l);
+    return 0.5 * (hi - lo);
+  };
+  for (int i = 0; i < ng_; ++i) {
+    const std::size_t u = at(i, 0);
+    const double hx = middle(&build_x_[u], box_.lx, reference_.x[i]);
+    const double hy = middle(&build_y_[u], box_.ly, reference_.y[i]);
+    const double hz = middle(&build_z_[u], 0.0, reference_.z[i]);
+    spread_sq = std::max(spread_sq, hx * hx + hy * hy + hz * hz);
+  }
+  double plate_X = 0, plate_Z = 0;
+  const double hX = middle(build_X_.data(), 0.0, plate_X), hZ = middle(build_Z_.data(), 0.0, plate_Z);
+  spread_sq = std::max(spread_sq, hX * hX + hZ * hZ);
+  for (int k = 0; k < nt_; ++k) {
+    const int i = ng_ + nb_ + k;
+    reference_.x[i] = wrapped(offset_x_[k] + plate_X, box_.lx);
+    reference_.y[i] = offset_y_[k];
+    reference_.z[i] = plate_Z;
+  }
+  builder_.build(reference_, box_, skin_ + 2.0 * std::sqrt(spread_sq) + 1e-9);
+
+  // Carry each lane's springs over to the new slots (both lists sorted by j).
+  old_row_start_.swap(row_start_);
+  old_partner_.swap(partner_);
+  old_sx_.swap(shear_x_);
+  old_sy_.swap(shear_y_);
+  old_sz_.swap(shear_z_);
+  row_start_ = builder_.row_start();
+  partner_ = builder_.partner();
+  const std::size_t L = static_cast<std::size_t>(width_);
+  shear_x_.assign(partner_.size() * L, 0.0);
+  shear_y_.assign(partner_.size() * L, 0.0);
+  shear_z_.assign(partner_.size() * L, 0.0);
+  for (int i = 0; i < ng_; ++i) {
+    int old = old_row_start_[i];
+    const int old_end = old_row_start_[i + 1];
+    for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
+      while (old < old_end && old_partner_[old] < partner_[k]) ++old;
+      if (old < old_end && old_partner_[old] == partner_[k]) {
+        std::copy_n(old_sx_.begin() + old * L, L, shear_x_.begin() + k * L);
+        std::copy_n(old_sy_.begin() + old * L, L, shear_y_.begin() + k * L);
+        std::copy_n(old_sz_.begin() + old * L, L, shear_z_.begin() + k * L);
+      }
+    }
+  }
+  ++builds_;
+}
+
+void BatchedEngine::compute_forces() {
+  const std::size_t total = static_cast<std::size_t>(n_) * width_;
+  for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill_n(f->begin(), total, 0.0);
+  std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
+  const ForceArgs args{ng_, width_, row_start_.data(), partner_.data(), x_.data(), y_.data(), z_.data(), vx_.data(),
+                       vy_.data(), vz_.data(), wx_.data(), wy_.data(), wz_.data(), radius_.data(),
+                       contact_inv_mass_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
+                       shear_x_.data(), shear_y_.data(), shear_z_.data(), scratch_.data(), overlap_flag_.data(),
+                       box_.lx, box_.ly, overlap_guard_sq_, dt_, law_};
+  lane_forces(args);
+}
+
+void BatchedEngine::step() {
+  const double dt = dt_, hdt = 0.5 * dt_;
+  KickArgs kick{ng_, width_, x_.data(), y_.data(), z_.data(), vx_.data(), vy_.data(), vz_.data(), wx_.data(),
+                wy_.data(), wz_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
+                inv_mass_.data(), inv_inertia_.data(), dt};
+  lane_kick(kick, true);
+  for (int l = 0; l < width_; ++l) {
+    VX_[l] += hdt * FX_[l] / plate_mass_;
+    VZ_[l] += hdt * FZ_[l] / plate_mass_;
+    X_[l] += dt * VX_[l];
+    Z_[l] += dt * VZ_[l];
+  }
+  ++step_;
+  place_top_plates();
+
+  mark_rebuilds();
+  if (std::find(rebuilding_.begin(), rebuilding_.end(), 1) != rebuilding_.end()) {
+    for (int l = 0; l < width_; ++l)
+      if (rebuilding_[l]) rebuild_lane(l);
+    rebuild_shared_list();
+  }
+
+  compute_forces();
+
+  const int first = ng_ + nb_;
+  for (int l = 0; l < width_; ++l) {
+    double sum_x = 0, sum_z = 0;
+    for (int k = 0; k < nt_; ++k) {
+      sum_x += fx_[at(first + k, l)];
+      sum_z += fz_[at(first + k, l)];
+    }
+    FX_[l] = sum_x + -kd_ * (X_[l] - anchor_);
+    FZ_[l] = sum_z - load_force_;
+    if (forcing_[l]) {
+      double extra_x = 0, extra_z = 0;
+      forcing_[l](step_, extra_x, extra_z);
+      FX_[l] += extra_x;
+      FZ_[l] += extra_z;
+    }
+  }
+  lane_kick(kick, false);
+  for (int l = 0; l < width_; ++l) {
+    VX_[l] += hdt * FX_[l] / plate_mass_;
+    VZ_[l] += hdt * FZ_[l] / plate_mass_;
+  }
+  check_guard();
+}
+
+void BatchedEngine::check_guard() {
+  // The solo engine's finiteness sum, per lane (only whether it is finite matters).
+  for (int l = 0; l < width_; ++l) worst_[l] = X_[l] + Z_[l] + VX_[l] + VZ_[l];
+  for (int i = 0; i < ng_; ++i) {
+    const std::size_t p = at(i, 0);
+    for (int l = 0; l < width_; ++l) {
+      const std::size_t u = p + l;
+      worst_[l] += x_[u] + vx_[u] + vz_[u] + wx_[u] + y_[u] + z_[u] + vy_[u] + wy_[u] + wz_[u];
+    }
+  }
+  for (int l = 0; l < width_; ++l)
+    if (!std::isfinite(worst_[l]) || overlap_flag_[l]) {
+      std::ostringstream msg;
+      msg << "step " << step_ << ": lane " << l << " of a batch "
+          << (overlap_flag_[l] ? "overlaps above the guard" : "is non-finite");
+      throw SimulationError(msg.str());
+    }
+}
+
+void BatchedEngine::grain_columns(int l, std::vector<double>& heights, std::vector<double>& x_unwrapped) const {
+  heights.resize(ng_);
+  x_unwrapped.resize(ng_);
+  for (int i = 0; i < ng_; ++i) {
+    const std::size_t u = at(i, l);
+    heights[i] = z_[u] - bottom_height_;
+    x_unwrapped[i] = x_[u] + box_.lx * image_x_[u];
+  }
+}
+
+DynamicState BatchedEngine::capture(int l) const {
+  DynamicState s;
+  s.step = step_;
+  auto lane = [&](const std::vector<double>& v, std::vector<double>& out) {
+    out.resize(ng_);
+    for (int i = 0; i < ng_; ++i) out[i] = v[at(i, l)];
+  };
+  lane(x_, s.x);
+  lane(y_, s.y);
+  lane(z_, s.z);
+  lane(vx_, s.vx);
+  lane(vy_, s.vy);
+  lane(vz_, s.vz);
+  lane(wx_, s.wx);
+  lane(wy_, s.wy);
+  lane(wz_, s.wz);
+  lane(fx_, s.fx);
+  lane(fy_, s.fy);
+  lane(fz_, s.fz);
+  lane(tx_, s.tx);
+  lane(ty_, s.ty);
+  lane(tz_, s.tz);
+  s.image_x.resize(ng_);
+  s.image_y.resize(ng_);
+  for (int i = 0; i < ng_; ++i) {
+    s.image_x[i] = image_x_[at(i, l)];
+    s.image_y[i] = image_y_[at(i, l)];
+  }
+  s.X = X_[l];
+  s.Z = Z_[l];
+  s.VX = VX_[l];
+  s.VZ = VZ_[l];
+  s.FX = FX_[l];
+  s.FZ = FZ_[l];
+  s.anchor0 = prototype_state_.anchor0;
+  lane(build_x_, s.build_x);
+  lane(build_y_, s.build_y);
+  lane(build_z_, s.build_z);
+  s.build_X = build_X_[l];
+  s.build_Z = build_Z_[l];
+  // the springs that are not zero, keyed by (i, j) in list order: the solo
+  // list's order too, since both are sorted and hold every touching pair
+  for (int i = 0; i < ng_; ++i)
+    for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
+      const std::size_t u = static_cast<std::size_t>(k) * width_ + l;
+      if (shear_x_[u] != 0.0 || shear_y_[u] != 0.0 || shear_z_[u] != 0.0) {
+        s.contact_i.push_back(i);
+        s.contact_j.push_back(partner_[k]);
+        s.contact_sx.push_back(shear_x_[u]);
+        s.contact_sy.push_back(shear_y_[u]);
+        s.contact_sz.push_back(shear_z_[u]);
+      }
+    }
+  s.rng = prototype_state_.rng;
+  return s;
+}
+
+}  // namespace slipfork

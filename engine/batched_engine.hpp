@@ -1,0 +1,103 @@
+// A batch of replicas of one fork that share a time step, advanced together
+// as lanes of one engine. Arrays hold the lane index innermost (element
+// i * lanes + l), so one pair reads its lanes contiguously and the contact law
+// runs as vertical SIMD over lanes, with no gathers across them. One
+// neighbour list serves every lane; positions, plate, forcing and contact
+// history are per lane.
+//
+// Each lane equals the same replica run alone (Engine) bit for bit:
+//  - every lane keeps the solo engine's own rebuild schedule (its own build
+//    positions and skin test), because a rebuild wraps coordinates into the
+//    box and so changes the bits of what follows;
+//  - the shared list is rebuilt whenever any lane rebuilds, as a superset of
+//    every lane's solo list (skin widened by twice the largest distance
+//    between the lanes' build positions);
+//  - rows sorted by partner make each particle's force sum run over its
+//    touching pairs in the solo order, whatever else the list holds;
+//  - a pair that does not touch in a lane adds nothing there: its terms are
+//    selected away, never added as +0.0 (which would turn a -0.0 into +0.0).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "engine/engine.hpp"
+#include "engine/neighbours.hpp"
+
+namespace slipfork {
+
+class BatchedEngine {
+ public:
+  // Lanes are padded to a width of 8 or 16 (the kernels are compiled for
+  // these two, so that every lane loop vectorises whole) with lanes that copy
+  // the prototype and are never forced; their results are never read.
+  static constexpr int kMaxLanes = 16;
+  static int width_for(int lanes) { return lanes <= 8 ? 8 : 16; }
+
+  // `lanes` copies of `prototype`, a replica engine (drive stopped, no
+  // viscous damping, no forcing of its own), from its current state.
+  BatchedEngine(const Engine& prototype, int lanes);
+
+  int lanes() const { return lanes_; }
+  // The extra plate force of one lane (a perturbation); lanes without one
+  // evaluate none, like an Engine without forcing.
+  void set_plate_forcing(int lane, Engine::PlateForcing forcing);
+
+  // Advances every lane by one step; SimulationError when any lane's guard
+  // fires (the caller reruns the lanes alone to learn which and why).
+  void step();
+  void run_steps(std::int64_t n) {
+    for (std::int64_t k = 0; k < n; ++k) step();
+  }
+
+  std::int64_t step_count() const { return step_; }
+  double dt() const { return dt_; }
+  double plate_X(int lane) const { return X_[lane]; }
+  double plate_Z(int lane) const { return Z_[lane]; }
+  // Heights above the bottom plate and x unwrapped, per grain, as the solo
+  // engine's particles give them.
+  void grain_columns(int lane, std::vector<double>& heights, std::vector<double>& x_unwrapped) const;
+  // The lane's state as Engine::capture would give it.
+  DynamicState capture(int lane) const;
+  std::int64_t list_builds() const { return builds_; }
+  std::size_t listed_pairs() const { return partner_.size(); }
+
+ private:
+  void mark_rebuilds();  // sets rebuilding_ per lane
+  void rebuild_lane(int lane);
+  void rebuild_shared_list();
+  void place_top_plates();
+  void compute_forces();
+  void check_guard();
+  std::size_t at(int particle, int lane) const { return static_cast<std::size_t>(particle) * width_ + lane; }
+
+  int lanes_, width_;  // requested, and padded to kLaneBlock
+  int ng_, nb_, nt_, n_;
+  PeriodicBox box_;
+  ContactParams law_;
+  double dt_, skin_, kd_, load_force_, overlap_guard_sq_, anchor_, bottom_height_, plate_mass_;
+  std::int64_t step_;
+  DynamicState prototype_state_;  // what capture() takes from the prototype (rng, anchor0)
+
+  // per particle, shared by the lanes
+  std::vector<double> radius_, inv_mass_, inv_inertia_, contact_inv_mass_, offset_x_, offset_y_;
+  // per particle and lane
+  std::vector<double> x_, y_, z_, vx_, vy_, vz_, wx_, wy_, wz_, fx_, fy_, fz_, tx_, ty_, tz_;
+  std::vector<std::int32_t> image_x_, image_y_;
+  std::vector<double> build_x_, build_y_, build_z_;  // grains only
+  // per lane
+  std::vector<double> X_, Z_, VX_, VZ_, FX_, FZ_, build_X_, build_Z_;
+  std::vector<Engine::PlateForcing> forcing_;
+  std::vector<char> rebuilding_;
+  std::vector<double> overlap_flag_;  // per lane, 1 when the guard's overlap was crossed
+  std::vector<double> worst_;  // per-lane scratch of the skin test and the guard
+
+  // the shared list and its per-lane springs (slot k, lane l at k * width + l)
+  std::vector<std::int32_t> row_start_, partner_, old_row_start_, old_partner_;
+  std::vector<double> shear_x_, shear_y_, shear_z_, old_sx_, old_sy_, old_sz_;
+  NeighbourList builder_;     // builds the union from reference positions
+  Particles reference_;       // lane 0's build positions, for the builder
+  std::vector<double> scratch_;  // the force kernel's per-lane values of one pair
+  std::int64_t builds_ = 0;
+};
+
+}  // namespace slipfork

@@ -1,0 +1,194 @@
+// The batched replica engine: every lane equals the same replica run alone
+// (Engine) bit for bit, state and history, for every pulse kind and shape,
+// when a lane's contacts open and close, and when one lane alone triggers a
+// rebuild of the shared list; and respond_all gives respond()'s responses.
+#include <catch2/catch.hpp>
+
+#include <set>
+#include <utility>
+#include <vector>
+
+#include "engine/batched_engine.hpp"
+#include "engine/snapshot.hpp"
+#include "replica_helpers.hpp"
+
+using namespace slipfork;
+using namespace slipfork::testing;
+
+namespace {
+
+const PulseKind kKinds[] = {PulseKind::PressurePlus, PulseKind::PressureMinus, PulseKind::ShearPlus,
+                            PulseKind::ShearMinus};
+const PulseShape kShapes[] = {PulseShape::Train, PulseShape::Single, PulseShape::Sine};
+
+// What each solo run did besides its final state: the steps at which it
+// rebuilt its list, and the contacts it had at each of them.
+struct SoloRun {
+  DynamicState end;
+  std::vector<std::int64_t> rebuild_steps;
+  std::set<std::pair<int, int>> contacts_seen, contacts_at_end;
+};
+
+std::set<std::pair<int, int>> contacts(const DynamicState& s) {
+  std::set<std::pair<int, int>> out;
+  for (std::size_t n = 0; n < s.contact_i.size(); ++n) out.insert({s.contact_i[n], s.contact_j[n]});
+  return out;
+}
+
+SoloRun run_solo(const ForkPoint& fork, std::int64_t k, const Perturbation* p, std::int64_t steps) {
+  Engine engine = replica_engine(fork, k);
+  if (p) install_pulse(engine, fork, *p);
+  SoloRun run;
+  run.contacts_seen = contacts(engine.capture());
+  for (std::int64_t n = 0; n < steps; ++n) {
+    const auto builds = engine.neighbours().builds();
+    engine.step();
+    if (engine.neighbours().builds() != builds) run.rebuild_steps.push_back(engine.step_count());
+    if (n % 25 == 0) {
+      const auto now = contacts(engine.capture());
+      run.contacts_seen.insert(now.begin(), now.end());
+    }
+  }
+  run.end = engine.capture();
+  run.contacts_at_end = contacts(run.end);
+  return run;
+}
+
+// Lane l perturbed by pulses[l] (none: a reference), run as one batch and
+// alone; every lane's end state must equal its solo run's.
+std::vector<SoloRun> check_lanes_equal_solo(const ForkPoint& fork, std::int64_t k, const std::vector<Perturbation>& pulses,
+                                            bool with_reference, std::int64_t steps, BatchedEngine** keep = nullptr) {
+  const Engine prototype = replica_engine(fork, k);
+  const int lanes = static_cast<int>(pulses.size()) + (with_reference ? 1 : 0);
+  auto* batch = new BatchedEngine(prototype, lanes);
+  const int offset = with_reference ? 1 : 0;
+  for (std::size_t n = 0; n < pulses.size(); ++n)
+    batch->set_plate_forcing(offset + static_cast<int>(n), pulse_forcing(fork, pulses[n], batch->step_count(), batch->dt()));
+  batch->run_steps(steps);
+  std::vector<SoloRun> solo;
+  for (int l = 0; l < lanes; ++l) {
+    solo.push_back(run_solo(fork, k, l < offset ? nullptr : &pulses[l - offset], steps));
+    INFO("lane " << l);
+    CHECK(divergence(batch->capture(l), solo.back().end).empty());
+  }
+  if (keep) *keep = batch;
+  else delete batch;
+  return solo;
+}
+
+Perturbation pulse(PulseKind kind, PulseShape shape, double alpha, double omega) {
+  Perturbation p;
+  p.kind = kind;
+  p.shape = shape;
+  p.alpha = alpha;
+  p.omega = omega;
+  p.tau = stick_tau;
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("every lane of a batch equals its replica run alone, for every kind and shape", "[batched]") {
+  const ForkPoint& fork = stick_fork().fork;
+  std::vector<Perturbation> pulses;
+  for (const auto kind : kKinds)
+    for (const auto shape : kShapes) pulses.push_back(pulse(kind, shape, 0.05, 9.0));
+  pulses.push_back(pulse(PulseKind::PressurePlus, PulseShape::Train, 0.0, 9.0));  // alpha = 0: the reference
+  // 14 lanes: padded to 16, so the padding is exercised too.
+  const std::int64_t steps = std::llround(stick_tau / fork.config.run.dt);
+  const auto solo = check_lanes_equal_solo(fork, 1, pulses, true, steps);
+  // the alpha = 0 lane is its reference bit for bit, in a batch as alone
+  CHECK(divergence(solo.back().end, solo.front().end).empty());
+  // and the pulses did something: every other lane's plate moved differently
+  for (std::size_t l = 1; l + 1 < solo.size(); ++l) CHECK(solo[l].end.X != solo.front().end.X);
+}
+
+TEST_CASE("a batch at step divisor k > 1 equals its replicas alone", "[batched]") {
+  const ForkPoint& fork = stick_fork().fork;
+  // omega = 300 needs k = 5 at dt = 5e-3: 20 steps of dt / k per period
+  const std::vector<Perturbation> pulses{pulse(PulseKind::PressureMinus, PulseShape::Sine, 0.1, 300.0),
+                                         pulse(PulseKind::ShearPlus, PulseShape::Train, 0.1, 300.0)};
+  const std::int64_t k = step_divisor(300.0, fork.config.run.dt);
+  REQUIRE(k > 1);
+  check_lanes_equal_solo(fork, k, pulses, true, 600);
+}
+
+TEST_CASE("a lane whose contacts open and close, and a rebuild one lane alone triggers, keep every lane exact", "[batched]") {
+  const ForkPoint& fork = stick_fork().fork;
+  // P- at alpha = 0.5 lifts the plate: contacts open in that lane and close
+  // again as the pulse train presses back, and its grains cross the skin
+  // while the other lanes' do not; sigma+ at 0.5 drags the plate.
+  const std::vector<Perturbation> pulses{pulse(PulseKind::PressureMinus, PulseShape::Train, 0.5, 4.0),
+                                         pulse(PulseKind::ShearPlus, PulseShape::Single, 0.5, 4.0)};
+  const std::int64_t steps = std::llround(4 * stick_tau / fork.config.run.dt);
+  BatchedEngine* batch = nullptr;
+  const auto solo = check_lanes_equal_solo(fork, 1, pulses, true, steps, &batch);
+  const SoloRun &reference = solo[0], &lifted = solo[1], &dragged = solo[2];
+
+  // The lifted lane's contact set changed (contacts opened and new ones
+  // closed) and differs from the reference's at the end.
+  const auto start = contacts(replica_engine(fork, 1).capture());
+  std::set<std::pair<int, int>> opened, closed;
+  for (const auto& c : lifted.contacts_seen)
+    if (!lifted.contacts_at_end.count(c)) opened.insert(c);
+  for (const auto& c : lifted.contacts_at_end)
+    if (!start.count(c)) closed.insert(c);
+  CHECK(!opened.empty());
+  CHECK(!closed.empty());
+  CHECK(lifted.contacts_at_end != reference.contacts_at_end);
+
+  // Some lane rebuilt at a step where another did not: the schedules differ,
+  // so the shared list was rebuilt for one lane only and the others ran on.
+  std::set<std::int64_t> all;
+  for (const auto* run : {&reference, &lifted, &dragged}) all.insert(run->rebuild_steps.begin(), run->rebuild_steps.end());
+  bool one_lane_only = false;
+  for (const auto s : all) {
+    int lanes = 0;
+    for (const auto* run : {&reference, &lifted, &dragged})
+      lanes += std::count(run->rebuild_steps.begin(), run->rebuild_steps.end(), s) > 0;
+    one_lane_only |= lanes == 1;
+  }
+  CHECK(one_lane_only);
+  // the batch built its list at least as often as its busiest lane
+  std::size_t busiest = 0;
+  for (const auto* run : {&reference, &lifted, &dragged}) busiest = std::max(busiest, run->rebuild_steps.size());
+  CHECK(static_cast<std::size_t>(batch->list_builds()) >= busiest);
+  delete batch;
+}
+
+TEST_CASE("respond_all gives respond()'s responses bit for bit, batched or solo", "[batched]") {
+  const ForkPoint& fork = stick_fork().fork;
+  // Mixed step divisors and an alpha = 0 entry. First list: 14 perturbed
+  // replicas + the reference at k = 1 (one batch of 16 lanes), 2 + the
+  // reference at k = 5 (alone). Second: 8 + the reference at k = 1 (a batch
+  // of 8 and one replica alone).
+  const std::vector<std::vector<double>> lists{{2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 9.0, 300.0}, {2.0, 3.0, 9.0, 300.0, 4.0}};
+  for (const auto& omegas : lists) {
+    std::vector<Perturbation> ps;
+    for (const double omega : omegas)
+      for (const auto kind : {PulseKind::PressurePlus, PulseKind::ShearMinus}) ps.push_back(pulse(kind, PulseShape::Train, 0.02, omega));
+    ps.push_back(pulse(PulseKind::PressureMinus, PulseShape::Sine, 0.0, 3.0));
+    ReferenceCache one_by_one;
+    std::vector<Response> expected;
+    for (const auto& p : ps) expected.push_back(respond(fork, p, one_by_one));
+    for (const auto mode : {ReplicaMode::Batched, ReplicaMode::Solo}) {
+      ReferenceCache cache;
+      const auto got = respond_all(fork, ps, cache, mode);
+      REQUIRE(got.size() == expected.size());
+      for (std::size_t n = 0; n < ps.size(); ++n) {
+        INFO("replica " << n << (mode == ReplicaMode::Batched ? " batched" : " solo"));
+        CHECK(same_bits(got[n].dX, expected[n].dX));
+        CHECK(same_bits(got[n].dZ, expected[n].dZ));
+        CHECK(got[n].k == expected[n].k);
+        CHECK(same_bits(got[n].normalisation, expected[n].normalisation));
+        REQUIRE(got[n].layers.size() == expected[n].layers.size());
+        for (std::size_t z = 0; z < got[n].layers.size(); ++z) {
+          CHECK(got[n].layers[z].layer == expected[n].layers[z].layer);
+          CHECK(same_bits(got[n].layers[z].dx, expected[n].layers[z].dx));
+        }
+      }
+      // one reference per step divisor, as the one-by-one cache ran
+      CHECK(cache.runs() == one_by_one.runs());
+    }
+  }
+}
