@@ -44,7 +44,9 @@
 //                       [--b-ref-dt DT] [--no-a] [--no-b] [--no-verlet] [--set KEY=VALUE]... [--b-set KEY=VALUE]...
 // Output: `name value...` lines, the table, the reproducing command, and last
 // `recommended_dt X`: the cheapest dt (by the measured cost of (a)) whose
-// error on (a), err_Pi at tau, is below 1 % (`none` when no dt is; a warning
+// error on (a) at the short --recommend-horizon (default 2) is below 1 %
+// (at tau = 10 Pi does not converge with dt: see docs/VALIDATION.md)
+// (`none` when no dt is; a warning
 // line comes before it when the errors do not fall with dt).
 #include <CLI/CLI.hpp>
 
@@ -236,7 +238,7 @@ std::vector<double> parse_list(const std::string& s) {
 
 int main(int argc, char** argv) {
   std::string dts_text = "1.25e-3,2.5e-3,5e-3,1e-2", skins_text = "0.15,0.6", horizons_text = "1,2,5";
-  double ref_dt = 0, b_ref_dt = 0, t0 = 140, tau = 10, omega = 2.9, alpha = 0.02;
+  double ref_dt = 0, b_ref_dt = 0, t0 = 140, tau = 10, omega = 2.9, alpha = 0.02, recommend_horizon = 2;
   double b_length = 2000, b_sample = 0.1, b_skip = 100;
   int blocks = 10;
   bool do_a = true, do_b = true, do_verlet = true;
@@ -248,6 +250,9 @@ int main(int argc, char** argv) {
   app.add_option("--t0", t0, "fork time of (a)");
   app.add_option("--tau", tau, "replica duration of (a)");
   app.add_option("--horizons", horizons_text, "comma-separated earlier times t_p - t < tau at which (a) also reads Pi");
+  app.add_option("--recommend-horizon", recommend_horizon,
+                 "the horizon (one of --horizons, or tau) whose err_Pi decides recommended_dt (default 2: short, where "
+                 "the replicas of every dt stay on one trajectory)");
   app.add_option("--omega", omega, "angular frequency of the P+ train of (a)");
   app.add_option("--alpha", alpha, "amplitude of (a)");
   app.add_option("--b-length", b_length, "length of each driven run of (b)");
@@ -287,6 +292,8 @@ int main(int argc, char** argv) {
     for (double h : parse_list(horizons_text))
       if (h > 0 && h < tau) horizons.push_back(h);
     horizons.push_back(tau);
+    if (std::find(horizons.begin(), horizons.end(), recommend_horizon) == horizons.end())
+      throw InputError("--recommend-horizon " + fmt(recommend_horizon) + " is not one of --horizons or --tau");
     std::vector<double> noise(horizons.size(), 0.0);
     std::printf("scene_a");
     for (const auto& o : overrides) std::printf(" %s", o.c_str());
@@ -422,7 +429,9 @@ int main(int argc, char** argv) {
         cost_a = pi[row].cost;
         const Setting own{row.dt / 4, row.skin};
         if (pi.count(own)) err_pi4 = std::fabs(pi[row].pi - pi[own].pi) / std::fabs(pi[own].pi);
-        if (row.skin == config.neighbour.skin && err_pi < 0.01 && cost_a < best_cost) {
+        const std::size_t hi = std::find(horizons.begin(), horizons.end(), recommend_horizon) - horizons.begin();
+        const double err_at = std::fabs(pi_h[row][hi] - pi_h[ref_a][hi]) / std::fabs(pi_h[ref_a][hi]);
+        if (row.skin == config.neighbour.skin && err_at < 0.01 && cost_a < best_cost) {
           best_cost = cost_a;
           recommended = row.dt;
         }
@@ -478,7 +487,7 @@ int main(int argc, char** argv) {
 
     std::printf("total_cpu_seconds %.1f\n", cpu_seconds() - cpu_start);
     std::string cmd = std::string(argv[0]) + " --dts " + dts_text + " --skins '" + skins_text + "' --ref-dt " + fmt(ref_dt) +
-                      " --t0 " + fmt(t0) + " --tau " + fmt(tau) + " --horizons " + horizons_text + " --omega " + fmt(omega) + " --alpha " + fmt(alpha) +
+                      " --t0 " + fmt(t0) + " --tau " + fmt(tau) + " --horizons " + horizons_text + " --recommend-horizon " + fmt(recommend_horizon) + " --omega " + fmt(omega) + " --alpha " + fmt(alpha) +
                       " --b-length " + fmt(b_length) + " --b-sample " + fmt(b_sample) + " --b-skip " + fmt(b_skip) +
                       " --blocks " + std::to_string(blocks) + " --b-ref-dt " + fmt(b_ref_dt) + (do_a ? "" : " --no-a") +
                       (do_b ? "" : " --no-b") + (do_verlet ? "" : " --no-verlet");
@@ -492,6 +501,7 @@ int main(int argc, char** argv) {
         if (row.skin == config.neighbour.skin && pi.count(row) && pi.count(ref_a))
           e.push_back({row.dt, std::fabs(pi[row].pi - pi[ref_a].pi) / std::fabs(pi[ref_a].pi)});
       std::sort(e.begin(), e.end());
+      std::printf("recommended_by err_Pi at horizon %.6g below 1%% (err_Pi at tau = %.6g is in the table)\n", recommend_horizon, tau);
       for (std::size_t i = 1; i < e.size(); ++i)
         if (e[i].first <= *recommended && e[i].second < e[i - 1].second)
           std::printf("warning: err_Pi does not fall with dt up to the recommended dt (dt %.6g: %.3e, dt %.6g: %.3e)\n",

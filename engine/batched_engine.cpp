@@ -31,8 +31,7 @@ struct ForceArgs {
 };
 
 // Rows of the kernel's scratch: one pair's per-lane values.
-enum Scratch { kDx, kDy, kDz, kRsq, kS0, kS1, kS2, kR, kRinv, kCcel, kVtr1, kVtr2, kVtr3, kFs1, kFs2, kFs3, kFsSq, kFn,
-               kShrmag2, kRatio, kAfx, kAfy, kAfz, kAtx, kAty, kAtz, kScratchRows };
+enum Scratch { kDx, kDy, kDz, kRsq, kAfx, kAfy, kAfz, kAtx, kAty, kAtz, kScratchRows };
 
 // The solo engine's compute_forces (gather, law, scatter) for every lane at
 // once. Per lane, a touching pair does exactly what the solo engine does with
@@ -65,22 +64,6 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
   double* __restrict dy = row[kDy];
   double* __restrict dz = row[kDz];
   double* __restrict rsq = row[kRsq];
-  double* __restrict s0 = row[kS0];
-  double* __restrict s1 = row[kS1];
-  double* __restrict s2 = row[kS2];
-  double* __restrict tr_r = row[kR];
-  double* __restrict tr_rinv = row[kRinv];
-  double* __restrict tr_ccel = row[kCcel];
-  double* __restrict tr_vtr1 = row[kVtr1];
-  double* __restrict tr_vtr2 = row[kVtr2];
-  double* __restrict tr_vtr3 = row[kVtr3];
-  double* __restrict tr_fs1 = row[kFs1];
-  double* __restrict tr_fs2 = row[kFs2];
-  double* __restrict tr_fs3 = row[kFs3];
-  double* __restrict tr_fs_sq = row[kFsSq];
-  double* __restrict tr_fn = row[kFn];
-  double* __restrict tr_shrmag2 = row[kShrmag2];
-  double* __restrict ratio = row[kRatio];
   double* __restrict afx = row[kAfx];
   double* __restrict afy = row[kAfy];
   double* __restrict afz = row[kAfz];
@@ -122,49 +105,18 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
         for (int l = 0; l < L; ++l) sx[l] = sy[l] = sz[l] = 0.0;
         continue;
       }
-      // The trial law per lane; the cap's square root and division only
-      // when some touching lane slides (its value is not read otherwise).
-      std::uint64_t sliding = 0;
 #pragma GCC ivdep
       for (int l = 0; l < L; ++l) {
         const std::size_t u = pi + l, v = pj + l;
-        s0[l] = sx[l];
-        s1[l] = sy[l];
-        s2[l] = sz[l];
-        const TrialContact t = trial_contact(law, dt, dx[l], dy[l], dz[l], rsq[l], ri, rj, meff, vx[u] - vx[v],
-                                             vy[u] - vy[v], vz[u] - vz[v], wx[u], wy[u], wz[u], wx[v], wy[v], wz[v],
-                                             s0[l], s1[l], s2[l]);
-        tr_r[l] = t.r;
-        tr_rinv[l] = t.rinv;
-        tr_ccel[l] = t.ccel;
-        tr_vtr1[l] = t.vtr1;
-        tr_vtr2[l] = t.vtr2;
-        tr_vtr3[l] = t.vtr3;
-        tr_fs1[l] = t.fs1;
-        tr_fs2[l] = t.fs2;
-        tr_fs3[l] = t.fs3;
-        tr_fs_sq[l] = t.fs_sq;
-        tr_fn[l] = t.fn;
-        tr_shrmag2[l] = t.shrmag2;
-        sliding |= !(rsq[l] >= reach_sq) && slides(t) ? 1 : 0;
-      }
-      if (sliding) {
-#pragma GCC ivdep
-        for (int l = 0; l < L; ++l) ratio[l] = tr_fn[l] / std::sqrt(tr_fs_sq[l]);  // cap_ratio
-      } else {
-        for (int l = 0; l < L; ++l) ratio[l] = 1.0;
-      }
-#pragma GCC ivdep
-      for (int l = 0; l < L; ++l) {
-        const std::size_t v = pj + l;
         const bool touch = !(rsq[l] >= reach_sq);
         overlap[l] = touch && rsq[l] < guard ? 1.0 : overlap[l];
-        const TrialContact t{tr_r[l],  tr_rinv[l], tr_ccel[l], tr_vtr1[l],  tr_vtr2[l],    tr_vtr3[l], tr_fs1[l],
-                             tr_fs2[l], tr_fs3[l],  tr_fs_sq[l], tr_fn[l], tr_shrmag2[l], damp_t};
-        const ContactResult c = capped_contact(law, t, dx[l], dy[l], dz[l], ratio[l], s0[l], s1[l], s2[l]);
-        sx[l] = touch ? s0[l] : 0.0;
-        sy[l] = touch ? s1[l] : 0.0;
-        sz[l] = touch ? s2[l] : 0.0;
+        double q0 = sx[l], q1 = sy[l], q2 = sz[l];
+        const ContactResult c = evaluate_contact(law, dt, dx[l], dy[l], dz[l], rsq[l], ri, rj, meff, vx[u] - vx[v],
+                                             vy[u] - vy[v], vz[u] - vz[v], wx[u], wy[u], wz[u], wx[v], wy[v], wz[v],
+                                             q0, q1, q2);
+        sx[l] = touch ? q0 : 0.0;
+        sy[l] = touch ? q1 : 0.0;
+        sz[l] = touch ? q2 : 0.0;
         afx[l] = touch ? afx[l] + c.fx : afx[l];
         afy[l] = touch ? afy[l] + c.fy : afy[l];
         afz[l] = touch ? afz[l] + c.fz : afz[l];
@@ -191,17 +143,22 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
   }
 }
 
-// Velocity Verlet's half kick of the grains (and the drift when `drift`),
-// the solo engine's loops with the lane innermost.
+// Velocity Verlet's half kicks of the grains, the solo engine's loops with
+// the lane innermost, each fused with the passes that follow it there, so
+// the lane arrays stream through the cache fewer times: the first (with the
+// drift) clears the forces it has used and takes the skin test's largest
+// displacement per lane; the second sums what the guard's finiteness test
+// reads.
 struct KickArgs {
   int ng, width;
-  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz;
-  const double *fx, *fy, *fz, *tx, *ty, *tz, *inv_mass, *inv_inertia;
+  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *fx, *fy, *fz, *tx, *ty, *tz;
+  const double *build_x, *build_y, *build_z, *inv_mass, *inv_inertia;
+  double* per_lane;  // out: largest squared displacement (first kick) or the guard's sum (second)
   double dt;
 };
 
 template <int L>
-__attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a, bool drift) {
+__attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a, bool first) {
   const double dt = a.dt, hdt = 0.5 * a.dt;
   double* __restrict x = a.x;
   double* __restrict y = a.y;
@@ -212,42 +169,63 @@ __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a,
   double* __restrict wx = a.wx;
   double* __restrict wy = a.wy;
   double* __restrict wz = a.wz;
-  const double* __restrict fx = a.fx;
-  const double* __restrict fy = a.fy;
-  const double* __restrict fz = a.fz;
-  const double* __restrict tx = a.tx;
-  const double* __restrict ty = a.ty;
-  const double* __restrict tz = a.tz;
+  double* __restrict fx = a.fx;
+  double* __restrict fy = a.fy;
+  double* __restrict fz = a.fz;
+  double* __restrict tx = a.tx;
+  double* __restrict ty = a.ty;
+  double* __restrict tz = a.tz;
+  const double* __restrict bx = a.build_x;
+  const double* __restrict by = a.build_y;
+  const double* __restrict bz = a.build_z;
+  double lane[L];
+  for (int l = 0; l < L; ++l) lane[l] = 0.0;
   for (int i = 0; i < a.ng; ++i) {
     const double dtfm = hdt * a.inv_mass[i];
     const double dtir = hdt * a.inv_inertia[i];
     const std::size_t p = static_cast<std::size_t>(i) * L;
+    if (first) {
 #pragma GCC ivdep
-    for (int l = 0; l < L; ++l) {
-      const std::size_t u = p + l;
-      vx[u] += dtfm * fx[u];
-      vy[u] += dtfm * fy[u];
-      vz[u] += dtfm * fz[u];
-      if (drift) {
+      for (int l = 0; l < L; ++l) {
+        const std::size_t u = p + l;
+        vx[u] += dtfm * fx[u];
+        vy[u] += dtfm * fy[u];
+        vz[u] += dtfm * fz[u];
         x[u] += dt * vx[u];
         y[u] += dt * vy[u];
         z[u] += dt * vz[u];
+        wx[u] += dtir * tx[u];
+        wy[u] += dtir * ty[u];
+        wz[u] += dtir * tz[u];
+        fx[u] = fy[u] = fz[u] = tx[u] = ty[u] = tz[u] = 0.0;
+        const double dx = x[u] - bx[u], dy = y[u] - by[u], dz = z[u] - bz[u];
+        lane[l] = std::max(lane[l], dx * dx + dy * dy + dz * dz);
       }
-      wx[u] += dtir * tx[u];
-      wy[u] += dtir * ty[u];
-      wz[u] += dtir * tz[u];
+    } else {
+#pragma GCC ivdep
+      for (int l = 0; l < L; ++l) {
+        const std::size_t u = p + l;
+        vx[u] += dtfm * fx[u];
+        vy[u] += dtfm * fy[u];
+        vz[u] += dtfm * fz[u];
+        wx[u] += dtir * tx[u];
+        wy[u] += dtir * ty[u];
+        wz[u] += dtir * tz[u];
+        lane[l] += x[u] + vx[u] + vz[u] + wx[u] + y[u] + z[u] + vy[u] + wy[u] + wz[u];
+      }
     }
   }
+  for (int l = 0; l < L; ++l) a.per_lane[l] = lane[l];
 }
 
 // One clone set per width: the kernels inline into each, compiled for its ISA.
 SLIPFORK_LANE_CLONES void lane_forces_8(const ForceArgs& a) { lane_forces_of_width<8>(a); }
 SLIPFORK_LANE_CLONES void lane_forces_16(const ForceArgs& a) { lane_forces_of_width<16>(a); }
-SLIPFORK_LANE_CLONES void lane_kick_8(const KickArgs& a, bool drift) { lane_kick_of_width<8>(a, drift); }
-SLIPFORK_LANE_CLONES void lane_kick_16(const KickArgs& a, bool drift) { lane_kick_of_width<16>(a, drift); }
+SLIPFORK_LANE_CLONES void lane_kick_8(const KickArgs& a, bool first) { lane_kick_of_width<8>(a, first); }
+SLIPFORK_LANE_CLONES void lane_kick_16(const KickArgs& a, bool first) { lane_kick_of_width<16>(a, first); }
 
 void lane_forces(const ForceArgs& a) { a.width == 8 ? lane_forces_8(a) : lane_forces_16(a); }
-void lane_kick(const KickArgs& a, bool drift) { a.width == 8 ? lane_kick_8(a, drift) : lane_kick_16(a, drift); }
+void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, first) : lane_kick_16(a, first); }
 
 inline void wrap(double& x, std::int32_t& image, double l) {
   if (x >= l) {
@@ -373,17 +351,9 @@ void BatchedEngine::place_top_plates() {
 }
 
 void BatchedEngine::mark_rebuilds() {
-  // The solo engine's skin test, per lane; the lane innermost so it vectorises.
+  // The solo engine's skin test, per lane; worst_ holds the grains' largest
+  // squared displacement since the lane's build (from the first kick).
   const double limit = 0.25 * skin_ * skin_;
-  std::fill(worst_.begin(), worst_.end(), 0.0);
-  for (int i = 0; i < ng_; ++i) {
-    const std::size_t p = at(i, 0);
-    for (int l = 0; l < width_; ++l) {
-      const std::size_t u = p + l;
-      const double dx = x_[u] - build_x_[u], dy = y_[u] - build_y_[u], dz = z_[u] - build_z_[u];
-      worst_[l] = std::max(worst_[l], dx * dx + dy * dy + dz * dz);
-    }
-  }
   for (int l = 0; l < width_; ++l) {
     const double dX = X_[l] - build_X_[l], dZ = Z_[l] - build_Z_[l];
     rebuilding_[l] = dX * dX + dZ * dZ > limit || worst_[l] > limit;
@@ -468,8 +438,9 @@ void BatchedEngine::rebuild_shared_list() {
 }
 
 void BatchedEngine::compute_forces() {
-  const std::size_t total = static_cast<std::size_t>(n_) * width_;
-  for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill_n(f->begin(), total, 0.0);
+  // the grains' forces were cleared by the first kick; the plates' here
+  const std::size_t grains = static_cast<std::size_t>(ng_) * width_;
+  for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill(f->begin() + grains, f->end(), 0.0);
   std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
   const ForceArgs args{ng_, width_, row_start_.data(), partner_.data(), x_.data(), y_.data(), z_.data(), vx_.data(),
                        vy_.data(), vz_.data(), wx_.data(), wy_.data(), wz_.data(), radius_.data(),
@@ -481,9 +452,11 @@ void BatchedEngine::compute_forces() {
 
 void BatchedEngine::step() {
   const double dt = dt_, hdt = 0.5 * dt_;
-  KickArgs kick{ng_, width_, x_.data(), y_.data(), z_.data(), vx_.data(), vy_.data(), vz_.data(), wx_.data(),
-                wy_.data(), wz_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
-                inv_mass_.data(), inv_inertia_.data(), dt};
+  const KickArgs kick{ng_,          width_,        x_.data(),       y_.data(),       z_.data(),
+                      vx_.data(),   vy_.data(),    vz_.data(),      wx_.data(),      wy_.data(),
+                      wz_.data(),   fx_.data(),    fy_.data(),      fz_.data(),      tx_.data(),
+                      ty_.data(),   tz_.data(),    build_x_.data(), build_y_.data(), build_z_.data(),
+                      inv_mass_.data(), inv_inertia_.data(), worst_.data(), dt};
   lane_kick(kick, true);
   for (int l = 0; l < width_; ++l) {
     VX_[l] += hdt * FX_[l] / plate_mass_;
@@ -528,22 +501,17 @@ void BatchedEngine::step() {
 }
 
 void BatchedEngine::check_guard() {
-  // The solo engine's finiteness sum, per lane (only whether it is finite matters).
-  for (int l = 0; l < width_; ++l) worst_[l] = X_[l] + Z_[l] + VX_[l] + VZ_[l];
-  for (int i = 0; i < ng_; ++i) {
-    const std::size_t p = at(i, 0);
-    for (int l = 0; l < width_; ++l) {
-      const std::size_t u = p + l;
-      worst_[l] += x_[u] + vx_[u] + vz_[u] + wx_[u] + y_[u] + z_[u] + vy_[u] + wy_[u] + wz_[u];
-    }
-  }
-  for (int l = 0; l < width_; ++l)
-    if (!std::isfinite(worst_[l]) || overlap_flag_[l]) {
+  // The solo engine's finiteness test, per lane: worst_ holds the grains'
+  // sum from the second kick (only whether the sum is finite matters).
+  for (int l = 0; l < width_; ++l) {
+    const double sum = X_[l] + Z_[l] + VX_[l] + VZ_[l] + worst_[l];
+    if (!std::isfinite(sum) || overlap_flag_[l] != 0.0) {
       std::ostringstream msg;
       msg << "step " << step_ << ": lane " << l << " of a batch "
-          << (overlap_flag_[l] ? "overlaps above the guard" : "is non-finite");
+          << (overlap_flag_[l] != 0.0 ? "overlaps above the guard" : "is non-finite");
       throw SimulationError(msg.str());
     }
+  }
 }
 
 void BatchedEngine::grain_columns(int l, std::vector<double>& heights, std::vector<double>& x_unwrapped) const {
