@@ -1,6 +1,7 @@
 // Advance time of a slip: how long before the slip the replica response
 // Delta x(t, W-1) reaches beta * delta_x(t_s) (SPEC, Replicas), in one of two readings.
 #pragma once
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -22,6 +23,9 @@ struct AdvanceTime {
   // Set when the crossing lies before the window: the advance time is at least
   // t_s - (first fork time). dt_a is then empty.
   std::optional<double> lower_bound;
+  // Set with dt_a: the crossing was interpolated between fork_times[*interval]
+  // and fork_times[*interval + 1], the interval where this rule's answer is decided.
+  std::optional<std::size_t> interval;
 };
 
 // Advance time of a slip at t_s (SPEC): Delta t_a such that Delta x(t_s - Delta t_a) = threshold
@@ -56,5 +60,17 @@ struct AdvanceTime {
 // preconditions (ascending, <= t_s) are not checked.
 AdvanceTime advance_time(const std::vector<double>& fork_times, const std::vector<double>& responses,
                          double t_s, double threshold, AdvanceRule rule = AdvanceRule::Stay);
+
+// One step of the bisection of forks.refine (README, job keys): given the fork
+// steps of one response curve (ascending, all at or before t_s), their
+// responses and the threshold, the fork step to add next, or none. None when
+// the rule gives no dt_a (no crossing, a lower bound, a non-finite response)
+// or when the interval it is interpolated in is already narrower than `tol`
+// (time units) or one step wide; otherwise the middle of that interval,
+// rounded down to a whole step. A pure function of the samples: a sweep that
+// adds this step, stores its response and asks again converges on the
+// crossing, and resumed from any stored prefix asks for the same steps.
+std::optional<std::int64_t> refinement_step(const std::vector<std::int64_t>& fork_steps, const std::vector<double>& responses,
+                                            double dt, double t_s, double threshold, AdvanceRule rule, double tol);
 
 }  // namespace slipfork

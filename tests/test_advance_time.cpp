@@ -5,6 +5,7 @@
 // from the curve the test builds, never by re-running the interpolation.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -306,5 +307,100 @@ TEST_CASE("rule first: the earliest fork time at which the response reaches the 
   SECTION("empty input and mismatched sizes behave as in stay") {
     CHECK(advance_time({}, {}, 1.0, 0.5, AdvanceRule::First).note == "no fork times");
     CHECK_THROWS_AS(advance_time({0.0, 1.0}, {1.0}, 1.0, 0.5, AdvanceRule::First), std::invalid_argument);
+  }
+}
+
+// ---------------------------------------------------------------------------
+// forks.refine: refinement_step bisects the interval the rule's answer is
+// interpolated in; run to the end, it finds the dense grid's advance time.
+
+namespace {
+
+// Bisects from the coarse steps with f(t) as the response; returns the steps it ended with.
+template <class F>
+std::vector<std::int64_t> bisect(std::vector<std::int64_t> steps, F f, double dt, double t_s, double thr, AdvanceRule rule,
+                                 double tol) {
+  for (int guard = 0; guard < 1000; ++guard) {
+    std::vector<double> r;
+    for (const auto s : steps) r.push_back(f(static_cast<double>(s) * dt));
+    const auto next = refinement_step(steps, r, dt, t_s, thr, rule, tol);
+    if (!next) return steps;
+    REQUIRE(std::find(steps.begin(), steps.end(), *next) == steps.end());  // always a new step
+    steps.insert(std::upper_bound(steps.begin(), steps.end(), *next), *next);
+  }
+  FAIL("no end");
+  return steps;
+}
+
+std::vector<std::int64_t> step_grid(std::int64_t from, std::int64_t to, std::int64_t every) {
+  std::vector<std::int64_t> s;
+  for (std::int64_t k = from; k <= to; k += every) s.push_back(k);
+  return s;
+}
+
+template <class F>
+AdvanceTime on_steps(const std::vector<std::int64_t>& steps, F f, double dt, double t_s, double thr, AdvanceRule rule) {
+  std::vector<double> t, r;
+  for (const auto s : steps) t.push_back(static_cast<double>(s) * dt), r.push_back(f(static_cast<double>(s) * dt));
+  return advance_time(t, r, t_s, thr, rule);
+}
+
+}  // namespace
+
+TEST_CASE("refinement_step bisects where each rule's crossing is decided and agrees with the dense grid", "[advance][refine]") {
+  const double dt = 0.005, t_s = 10.0, tol = 0.05;
+  const auto coarse = step_grid(0, 1900, 100);  // t = 0, 0.5, ..., 9.5
+  const auto dense = step_grid(0, 1990, 10);    // every tol
+  SECTION("a ramp: both rules, the same crossing") {
+    auto f = [](double t) { return 0.3 * (t - 2.0); };  // 1.0 at t = 5.333...
+    for (const auto rule : {AdvanceRule::First, AdvanceRule::Stay}) {
+      const auto steps = bisect(coarse, f, dt, t_s, 1.0, rule, tol);
+      const auto refined = on_steps(steps, f, dt, t_s, 1.0, rule);
+      const auto reference = on_steps(dense, f, dt, t_s, 1.0, rule);
+      REQUIRE(refined.dt_a.has_value());
+      REQUIRE(reference.dt_a.has_value());
+      CHECK(std::fabs(*refined.dt_a - *reference.dt_a) < tol);
+      CHECK(*refined.dt_a == Approx(t_s - (2.0 + 1.0 / 0.3)).epsilon(1e-9));  // linear: exact
+      // 0.5 -> 0.25 -> 0.125 -> 0.0625 -> 0.03 (< tol): four more forks
+      CHECK(steps.size() == coarse.size() + 4);
+      // the last interval is narrower than tol and holds the crossing
+      CHECK(*refined.interval + 1 < steps.size());
+      const double lo = static_cast<double>(steps[*refined.interval]) * dt, hi = static_cast<double>(steps[*refined.interval + 1]) * dt;
+      CHECK(hi - lo < tol);
+      CHECK(lo <= 2.0 + 1.0 / 0.3);
+      CHECK(hi >= 2.0 + 1.0 / 0.3);
+    }
+  }
+  SECTION("a response above the threshold, then below, then above: first refines the early crossing, stay the late one") {
+    // up through 1 at t = 2.2, down through 1 at t = 5.8 (a dip to 0 at 7), up through 1 at t = 8.2
+    auto f = [](double t) { return t < 4 ? (t - 0.2) / 2 : t < 7 ? 1.8 - (t - 4) * 0.6 : (t - 7) / 1.2; };
+    const auto first = bisect(coarse, f, dt, t_s, 1.0, AdvanceRule::First, tol);
+    const auto stay = bisect(coarse, f, dt, t_s, 1.0, AdvanceRule::Stay, tol);
+    const auto rf = on_steps(first, f, dt, t_s, 1.0, AdvanceRule::First);
+    const auto rs = on_steps(stay, f, dt, t_s, 1.0, AdvanceRule::Stay);
+    REQUIRE(rf.dt_a.has_value());
+    REQUIRE(rs.dt_a.has_value());
+    CHECK(*rf.dt_a == Approx(t_s - 2.2).epsilon(1e-9));
+    CHECK(*rs.dt_a == Approx(t_s - 8.2).epsilon(1e-9));
+    CHECK(std::fabs(*rf.dt_a - *on_steps(dense, f, dt, t_s, 1.0, AdvanceRule::First).dt_a) < tol);
+    CHECK(std::fabs(*rs.dt_a - *on_steps(dense, f, dt, t_s, 1.0, AdvanceRule::Stay).dt_a) < tol);
+    // every added fork lies in the decisive coarse interval: [2.0, 2.5] for first, [8.0, 8.5] for stay
+    for (const auto s : first)
+      if (s % 100 != 0) CHECK((s > 400 && s < 500));
+    for (const auto s : stay)
+      if (s % 100 != 0) CHECK((s > 1600 && s < 1700));
+  }
+  SECTION("nothing to refine: no crossing, a lower bound, a non-finite response, an interval of one step") {
+    const std::vector<std::int64_t> s{0, 100, 200};
+    for (const auto rule : {AdvanceRule::First, AdvanceRule::Stay}) {
+      CHECK_FALSE(refinement_step(s, {0.1, 0.2, 0.3}, dt, t_s, 1.0, rule, tol));  // never reached
+      CHECK_FALSE(refinement_step(s, {2.0, 2.0, 2.0}, dt, t_s, 1.0, rule, tol));  // before the window
+      CHECK_FALSE(refinement_step(s, {NAN, NAN, 2.0}, dt, t_s, 1.0, rule, tol));  // not finite at the crossing
+      CHECK_FALSE(refinement_step({0, 1, 2}, {0.0, 0.5, 2.0}, 1.0, t_s, 1.0, rule, 0.1));  // one step wide
+      CHECK(refinement_step({0, 3}, {0.0, 2.0}, 1.0, t_s, 1.0, rule, 0.1) == std::optional<std::int64_t>(1));  // rounded down
+      // an interval of 0.5 is not narrower than 0.5: bisected; it is narrower than 0.6
+      CHECK(refinement_step(s, {0.0, 0.5, 2.0}, dt, t_s, 1.0, rule, 0.5) == std::optional<std::int64_t>(150));
+      CHECK_FALSE(refinement_step(s, {0.0, 0.5, 2.0}, dt, t_s, 1.0, rule, 0.6));
+    }
   }
 }
