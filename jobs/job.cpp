@@ -199,7 +199,7 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   }
 
   const toml::table& forks = *r.section("forks", true);
-  r.only(forks, "forks", {"offsets", "window", "spacing", "from", "previous_min_size", "after"});
+  r.only(forks, "forks", {"offsets", "window", "spacing", "from", "previous_min_size", "after", "refine"});
   job.offsets = r.numbers(forks, "forks", "offsets");
   if (const toml::node* from = forks.get("from")) {
     require(job.offsets.empty(), r, "forks.from", "and forks.offsets exclude each other");
@@ -238,6 +238,10 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   job.after = r.number(forks, "forks", "after", 0.0);
   require(job.after >= 0, r, "forks.after", "must be >= 0");
   require(job.after == 0 || job.spacing > 0, r, "forks.after", "needs forks.spacing");
+  if (forks.get("refine")) {
+    job.refine = r.number(forks, "forks", "refine", std::nullopt);
+    require(*job.refine > 0, r, "forks.refine", "must be > 0 (time units)");
+  }
 
   if (const toml::table* relax = r.section("relax", false)) {
     r.only(*relax, "relax", {"window", "every"});
@@ -309,6 +313,8 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
         }
       }
   }
+
+  require(!job.refine || !job.omegas.empty(), r, "forks.refine", "needs [pulses] (it refines the perturbed replicas' responses)");
 
   if (const toml::table* reduce = r.section("reduce", false)) {
     r.only(*reduce, "reduce", {"beta", "rule"});

@@ -39,6 +39,10 @@ struct SweepJob {
   double spacing = 0;                 // forks.spacing (0 with explicit offsets)
   double previous_min_size = 0;       // the slips that bound a "previous_slip" window
   double after = 0;                   // forks also at t_s, t_s + spacing, ..., t_s + after
+  // forks.refine: after the grid, bisect the interval each response curve's
+  // advance time is interpolated in (reduce.rule, reduce.beta) until it is
+  // narrower than this (time units); absent: the grid only
+  std::optional<double> refine;
   // [pulses] (absent: no perturbed replicas; then [relax] is required)
   std::vector<double> omegas;
   std::vector<PulseKind> kinds;

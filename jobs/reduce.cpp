@@ -117,18 +117,36 @@ int status_command(const std::string& path, std::ostream& out) {
   const ResultsContent c = read_results(path);
   const SweepJob job = parse_job(c.job_text, c.job_origin);
   const std::size_t per_fork = replicas_per_fork(job);
+  std::size_t expected_tasks = 0;
+  std::set<std::pair<std::int64_t, std::int64_t>> grid;  // the job's fork times; forks.refine adds others
+  for (const auto& s : c.slips) {
+    const auto steps = fork_steps(job, s.t_start, s.window_start, c.dt);
+    expected_tasks += steps.size();
+    for (const auto step : steps) grid.insert({s.index, step});
+  }
   std::map<std::pair<std::int64_t, std::int64_t>, std::size_t> per_task;
-  for (const auto& r : c.results) ++per_task[{r.slip, r.fork_step}];
+  std::size_t refined = 0;
+  std::set<std::pair<std::int64_t, std::int64_t>> refined_forks;
+  for (const auto& r : c.results) {
+    const std::pair<std::int64_t, std::int64_t> task{r.slip, r.fork_step};
+    if (job.refine && !grid.count(task)) {
+      ++refined;
+      refined_forks.insert(task);
+    } else {
+      ++per_task[task];
+    }
+  }
   for (const auto& r : c.relaxations) ++per_task[{r.slip, r.fork_step}];
   std::size_t forks_done = 0;
   for (const auto& [task, n] : per_task) forks_done += n >= per_fork;
-  std::size_t expected_tasks = 0;
-  for (const auto& s : c.slips) expected_tasks += fork_steps(job, s.t_start, s.window_start, c.dt).size();
   out << "job: " << c.job_origin << "\n"
       << "slips selected: " << c.slips.size() << (job.count > 0 ? " of " + std::to_string(job.count) : std::string()) << "\n"
       << "tasks (fork times) done: " << forks_done << " of " << expected_tasks << " for the selected slips\n"
-      << "replicas done: " << c.results.size() + c.relaxations.size() << " of " << expected_tasks * per_fork
-      << (c.relaxations.empty() ? "" : " (" + std::to_string(c.relaxations.size()) + " relaxation)") << "\n"
+      << "replicas done: " << c.results.size() + c.relaxations.size() - refined << " of " << expected_tasks * per_fork
+      << (c.relaxations.empty() ? "" : " (" + std::to_string(c.relaxations.size()) + " relaxation)") << "\n";
+  if (job.refine)
+    out << "refined fork times (forks.refine): " << refined << " replicas at " << refined_forks.size() << " fork times\n";
+  out
       << "pending tasks: " << (expected_tasks - std::min(expected_tasks, forks_done + c.failed.size())) << "\n"
       << "failed tasks: " << c.failed.size() << "\n";
   for (const auto& f : c.failed) out << "  slip " << f.slip << " fork step " << f.fork_step << ": " << f.message << "\n";

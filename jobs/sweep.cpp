@@ -59,6 +59,12 @@ struct Task {
 using ReplicaKey = std::tuple<std::int64_t, std::int64_t, int, int, double, double, double>;
 ReplicaKey key_of(const ReplicaResult& r) { return {r.slip, r.fork_step, r.kind, r.shape, r.alpha, r.omega, r.tau}; }
 using RelaxKey = std::tuple<std::int64_t, std::int64_t, double, std::int64_t>;
+// One response curve over fork times (the rows of one line of the table).
+using CurveKey = std::tuple<std::int64_t, int, int, double, double>;  // slip, kind, shape, alpha, omega
+CurveKey curve_of(const ReplicaResult& r) { return {r.slip, r.kind, r.shape, r.alpha, r.omega}; }
+CurveKey curve_of(std::int64_t slip, const ReplicaSpec& s) {
+  return {slip, static_cast<int>(s.kind), static_cast<int>(s.shape), s.alpha, s.omega};
+}
 RelaxKey key_of(const RelaxResult& r) { return {r.slip, r.fork_step, r.window, r.every}; }
 
 std::vector<double> encode(const Task& t) {
@@ -210,7 +216,10 @@ class Master {
       std::vector<double> stored_omegas;
       for (const auto& r : stored.results) stored_omegas.push_back(r.omega);
       adopt_stored_omegas(job_.omegas, stored_omegas);
-      for (const auto& r : stored.results) done_.insert(key_of(r));
+      for (const auto& r : stored.results) {
+        done_.insert(key_of(r));
+        if (job_.refine) samples_[curve_of(r)][r.fork_step] = r.dx_top;
+      }
       for (const auto& r : stored.relaxations) relax_done_.insert(key_of(r));
       failed_ = stored.failed;
       for (const auto& slip : stored.slips) stored_slips_[slip.index] = slip;
@@ -284,6 +293,7 @@ class Master {
 
   void select(const SlipRecord& slip) {
     selected_.push_back(slip);
+    slip_by_index_[slip.index] = slip;
     // forks just before now replay from a snapshot that must be on disk
     driver_->snapshot_now();
     const std::size_t queued_before = queue_.size();
@@ -306,7 +316,13 @@ class Master {
       std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip.index && f.fork_step == fork_step; });
       if (fork_step > driver_->last_snapshot_step()) deferred_.push_back(task);
       else queue_.push_back(task);
+      count_pending(task, +1);
     }
+    // curves whose grid is stored already (a resumed sweep) refine at once
+    for (const auto kind : job_.kinds)
+      for (const auto shape : job_.shapes)
+        for (const double alpha : job_.alphas)
+          for (const double omega : job_.omegas) refine(curve_of(slip.index, {kind, shape, alpha, omega}));
     write({});
     std::fprintf(stderr, "sweep: slip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s\n",
                  static_cast<long long>(slip.index), slip.t_start, slip.size, queue_.size() - queued_before,
@@ -332,12 +348,72 @@ class Master {
     if (!first_task_) first_task_ = std::chrono::steady_clock::now();
   }
 
-  void record(const TaskResult& result) {
-    for (const auto& r : result.rows) done_.insert(key_of(r));
+  void record(const Task& task, const TaskResult& result) {
+    for (const auto& r : result.rows) {
+      done_.insert(key_of(r));
+      if (job_.refine) samples_[curve_of(r)][r.fork_step] = r.dx_top;
+    }
     for (const auto& r : result.relaxations) relax_done_.insert(key_of(r));
     replica_steps_ += result.replica_steps;
     ++tasks_done_;
     write(result);
+    finished(task, true);
+  }
+
+  // forks.refine. A curve's next fork time is decided from its stored
+  // responses alone, and only once none of its replicas is queued or running:
+  // the fork steps it gets are then those of the bisection from the grid
+  // (refinement_step), whatever the rank count, the order tasks finish in,
+  // or where an earlier run was killed.
+  bool before_slip(const Task& task) const {
+    const auto it = slip_by_index_.find(task.slip);
+    return it != slip_by_index_.end() && static_cast<double>(task.fork_step) * dt_ <= it->second.t_start;
+  }
+  void count_pending(const Task& task, int delta) {
+    if (!job_.refine || !before_slip(task)) return;
+    for (const auto& spec : task.replicas) pending_[curve_of(task.slip, spec)] += delta;
+  }
+  // A task ended (stored, or failed: then its curves refine no further in this run).
+  void finished(const Task& task, bool ok) {
+    if (!job_.refine) return;
+    count_pending(task, -1);
+    if (!before_slip(task)) return;
+    for (const auto& spec : task.replicas) {
+      const CurveKey curve = curve_of(task.slip, spec);
+      if (!ok) blocked_.insert(curve);
+      refine(curve);
+    }
+  }
+  void refine(const CurveKey& curve) {
+    if (!job_.refine || blocked_.count(curve)) return;
+    if (const auto p = pending_.find(curve); p != pending_.end() && p->second > 0) return;
+    const auto found = samples_.find(curve);
+    if (found == samples_.end()) return;
+    const auto& [slip_index, kind, shape, alpha, omega] = curve;
+    const SlipRecord& slip = slip_by_index_.at(slip_index);
+    std::vector<std::int64_t> steps;
+    std::vector<double> dx;
+    for (const auto& [step, value] : found->second)
+      if (static_cast<double>(step) * dt_ <= slip.t_start) {
+        steps.push_back(step);
+        dx.push_back(value);
+      }
+    const auto next = refinement_step(steps, dx, dt_, slip.t_start, job_.beta * slip.size, job_.rule, *job_.refine);
+    if (!next) return;
+    const ReplicaSpec spec{static_cast<PulseKind>(kind), static_cast<PulseShape>(shape), alpha, omega};
+    // with the other curves that want this fork and are not started yet: one
+    // replay, one shared reference
+    auto task = std::find_if(queue_.begin(), queue_.end(),
+                             [&](const Task& t) { return t.slip == slip_index && t.fork_step == *next; });
+    if (task == queue_.end()) {
+      // ahead of the grid's tasks: a bisection is a chain, started as early as it can be
+      queue_.push_front(Task{slip_index, *next, {}, false});
+      task = queue_.begin();
+      ++tasks_total_;
+      std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip_index && f.fork_step == *next; });
+    }
+    task->replicas.push_back(spec);
+    ++pending_[curve];
   }
 
   void write(const TaskResult& result) {
@@ -363,11 +439,12 @@ class Master {
     queue_.pop_front();
     try {
       TaskResult result = run_task(job_, task);
-      record(stamp(result, 0));
+      record(task, stamp(result, 0));
     } catch (const std::exception& e) {
       failed_.push_back({task.slip, task.fork_step, e.what()});
       ++tasks_done_;
       write({});
+      finished(task, false);
     }
   }
 
@@ -390,11 +467,12 @@ class Master {
           MPI_Get_count(&status, MPI_CHAR, &length);
           std::string message(static_cast<std::size_t>(length), '\0');
           MPI_Recv(message.data(), length, MPI_CHAR, source, kFailed, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-          const Task& t = assigned_[source];
+          const Task t = assigned_[source];
           failed_.push_back({t.slip, t.fork_step, message});
           ++tasks_done_;
           --in_flight_;
           write({});
+          finished(t, false);
         } else {
           int length = 0;
           MPI_Get_count(&status, MPI_DOUBLE, &length);
@@ -402,8 +480,8 @@ class Master {
           MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
           if (status.MPI_TAG == kResult) {
             TaskResult result = decode_result(buffer);
-            record(stamp(result, source));
             --in_flight_;
+            record(assigned_[source], stamp(result, source));
           }
         }
         idle_.push_back(source);
@@ -446,6 +524,10 @@ class Master {
   std::map<std::int64_t, SlipRecord> stored_slips_;
   std::set<ReplicaKey> done_;
   std::set<RelaxKey> relax_done_;
+  std::map<std::int64_t, SlipRecord> slip_by_index_;           // the slips selected in this run
+  std::map<CurveKey, std::map<std::int64_t, double>> samples_;  // forks.refine: fork step -> dx_top
+  std::map<CurveKey, int> pending_;                             // its replicas queued or running
+  std::set<CurveKey> blocked_;                                  // a task of it failed in this run
   std::vector<FailedTask> failed_;
   std::deque<Task> queue_;
   std::list<Task> deferred_;  // forks after a slip, not yet driven to
@@ -526,6 +608,9 @@ void print_job_size(const SweepJob& job, const Config& scene) {
                  forks ? std::to_string(*forks).c_str() : "the window since the previous slip sets the",
                  slips ? std::to_string(*slips).c_str() : "every selected slip up to trajectory.until:");
   }
+  if (job.refine)
+    std::fprintf(stderr, "sweep: forks.refine = %g: then more fork times where a curve's advance time is interpolated, "
+                         "until that interval is narrower than %g\n", *job.refine, *job.refine);
   for (const double alpha : job.alphas)
     if (alpha > 0.05)
       std::fprintf(stderr, "sweep: warning: pulses.alpha = %g is outside the linear regime (alpha < 0.05, SPEC)\n", alpha);
