@@ -19,6 +19,7 @@ add_compile_options(-Wall -Wextra -Wpedantic -Wshadow)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(MPI REQUIRED COMPONENTS CXX)
+find_package(Threads REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Catch2 2 REQUIRED)
 find_package(tomlplusplus REQUIRED)
@@ -59,7 +60,7 @@ add_library(slipfork_core STATIC
 )
 target_include_directories(slipfork_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
 target_link_libraries(slipfork_core PUBLIC ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus Eigen3::Eigen MPI::MPI_CXX
-  PkgConfig::FFTW3)
+  PkgConfig::FFTW3 Threads::Threads)
 target_compile_definitions(slipfork_core PUBLIC SLIPFORK_VERSION="${PROJECT_VERSION}")
 
 add_executable(slipfork jobs/main.cpp)

@@ -1,5 +1,6 @@
 #include "jobs/sweep.hpp"
 
+#include <H5public.h>  // H5_HAVE_THREADSAFE
 #include <mpi.h>
 #include <sys/stat.h>
 
@@ -7,6 +8,8 @@
 #include <cmath>
 #include <cstdio>
 #include <algorithm>
+#include <atomic>
+#include <memory>
 #include <deque>
 #include <list>
 #include <map>
@@ -26,6 +29,14 @@
 
 namespace slipfork {
 namespace {
+
+// Rank 0 runs its own tasks on a thread beside the one that serves the
+// workers when HDF5 may be called from two threads at once.
+#ifdef H5_HAVE_THREADSAFE
+constexpr bool kTaskThread = true;
+#else
+constexpr bool kTaskThread = false;
+#endif
 
 enum Tag : int { kReady = 1, kTask = 2, kStop = 3, kResult = 4, kFailed = 5 };
 
@@ -247,13 +258,22 @@ class Master {
           finish_selection();
           std::fprintf(stderr, "sweep: driving done at t = %g\n", driver_->engine().time());
         }
-        if (ranks_ > 1) serve(false);
-      } else {
+        if (ranks_ > 1) serve();
+      } else if (ranks_ == 1 || !kTaskThread) {
         if (queue_.empty() && in_flight_ == 0) break;
-        if (ranks_ > 1) serve(false);  // idle workers get tasks first
-        // then rank 0 works too: its results wait at most one task for it
+        if (ranks_ > 1) serve();
         if (!queue_.empty()) run_locally();
-        else if (in_flight_ > 0) serve(true);
+        else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      } else {
+        if (queue_.empty() && in_flight_ == 0 && !local_) break;
+        serve();  // idle workers get tasks first
+        // then rank 0 works too, on a thread of its own, while this one keeps
+        // answering the workers: a worker's send of its result completes only
+        // once rank 0 receives it, so a rank 0 busy with a task of its own
+        // held each worker for up to two of them (efficiency 0.62 at P = 2)
+        const bool collected = collect_local();
+        if (!local_ && !queue_.empty()) start_local();
+        else if (!collected) std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
       const auto now = std::chrono::steady_clock::now();
       if (now - last_print > std::chrono::seconds(5)) {
@@ -448,18 +468,59 @@ class Master {
     }
   }
 
-  // Hands out tasks and takes results; blocks for a message when asked to.
-  void serve(bool block) {
+  // Rank 0's own task when there are workers: run on a thread while this one
+  // serves them (MPI is called from this thread only; HDF5 is built
+  // thread-safe). Only once the trajectory is driven, so the thread reads a
+  // trajectory that nothing writes any more.
+  struct Local {
+    SweepJob job;
+    Task task;
+    std::optional<TaskResult> result;
+    std::string error;
+    std::atomic<bool> done{false};
+    std::thread thread;
+    ~Local() {
+      if (thread.joinable()) thread.join();
+    }
+  };
+  void start_local() {
+    started_tasks();
+    local_ = std::make_unique<Local>();
+    local_->job = job_;
+    local_->task = queue_.front();
+    queue_.pop_front();
+    Local* l = local_.get();
+    l->thread = std::thread([l]() {
+      try {
+        l->result = run_task(l->job, l->task);
+      } catch (const std::exception& e) {
+        l->error = e.what();
+      }
+      l->done.store(true, std::memory_order_release);
+    });
+  }
+  // Records rank 0's task when it has ended; false while it runs (or none does).
+  bool collect_local() {
+    if (!local_ || !local_->done.load(std::memory_order_acquire)) return false;
+    local_->thread.join();
+    const std::unique_ptr<Local> l = std::move(local_);
+    if (l->result) {
+      record(l->task, stamp(*l->result, 0));
+    } else {
+      failed_.push_back({l->task.slip, l->task.fork_step, l->error});
+      ++tasks_done_;
+      write({});
+      finished(l->task, false);
+    }
+    return true;
+  }
+
+  // Takes every result that has arrived and hands out tasks to idle workers.
+  void serve() {
     while (true) {
       int flag = 0;
       MPI_Status status;
-      if (block) {
-        wait_for_message(MPI_ANY_SOURCE, &status);
-        flag = 1;
-        block = false;
-      } else {
-        MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
-      }
+      MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
       if (flag) {
         const int source = status.MPI_SOURCE;
         if (status.MPI_TAG == kFailed) {
@@ -504,7 +565,7 @@ class Master {
     const double elapsed =
         first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
-    const std::size_t left = queue_.size() + deferred_.size() + static_cast<std::size_t>(in_flight_);
+    const std::size_t left = queue_.size() + deferred_.size() + static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0);
     const double per_task = tasks_done_ > 0 ? elapsed / static_cast<double>(tasks_done_) : NAN;
     std::fprintf(stderr, "sweep: t = %.1f / %.1f, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n",
                  driver_->engine().time(), static_cast<double>(target_) * dt_, tasks_done_, left, tasks_total_, rate,
@@ -533,6 +594,7 @@ class Master {
   std::list<Task> deferred_;  // forks after a slip, not yet driven to
   std::deque<int> idle_;
   std::map<int, Task> assigned_;
+  std::unique_ptr<Local> local_;  // rank 0's task in progress (with workers)
   int in_flight_ = 0;
   std::size_t tasks_total_ = 0, tasks_done_ = 0;
   double replica_steps_ = 0;
@@ -619,7 +681,9 @@ void print_job_size(const SweepJob& job, const Config& scene) {
 }  // namespace
 
 int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run) {
-  MPI_Init(nullptr, nullptr);
+  // rank 0 runs its own tasks on a thread; its main thread alone calls MPI
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
   int rank = 0, ranks = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
