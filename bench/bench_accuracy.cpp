@@ -498,13 +498,15 @@ int main(int argc, char** argv) {
       // a warning when the errors do not fall with dt: then the pick is luck
       std::vector<std::pair<double, double>> e;
       for (const Setting& row : rows)
-        if (row.skin == config.neighbour.skin && pi.count(row) && pi.count(ref_a))
-          e.push_back({row.dt, std::fabs(pi[row].pi - pi[ref_a].pi) / std::fabs(pi[ref_a].pi)});
+        if (row.skin == config.neighbour.skin && pi.count(row) && pi.count(ref_a)) {
+          const std::size_t hi = std::find(horizons.begin(), horizons.end(), recommend_horizon) - horizons.begin();
+          e.push_back({row.dt, std::fabs(pi_h[row][hi] - pi_h[ref_a][hi]) / std::fabs(pi_h[ref_a][hi])});
+        }
       std::sort(e.begin(), e.end());
       std::printf("recommended_by err_Pi at horizon %.6g below 1%% (err_Pi at tau = %.6g is in the table)\n", recommend_horizon, tau);
       for (std::size_t i = 1; i < e.size(); ++i)
         if (e[i].first <= *recommended && e[i].second < e[i - 1].second)
-          std::printf("warning: err_Pi does not fall with dt up to the recommended dt (dt %.6g: %.3e, dt %.6g: %.3e)\n",
+          std::printf("warning: err_Pi at the recommending horizon does not fall with dt up to the recommended dt (dt %.6g: %.3e, dt %.6g: %.3e)\n",
                       e[i - 1].first, e[i - 1].second, e[i].first, e[i].second);
       std::printf("recommended_dt %.6g\n", *recommended);
     }

@@ -1,5 +1,6 @@
 #include "jobs/sweep.hpp"
 
+#include <H5public.h>  // H5_HAVE_THREADSAFE
 #include <mpi.h>
 #include <sys/stat.h>
 
@@ -7,6 +8,8 @@
 #include <cmath>
 #include <cstdio>
 #include <algorithm>
+#include <atomic>
+#include <memory>
 #include <deque>
 #include <list>
 #include <map>
@@ -26,6 +29,14 @@
 
 namespace slipfork {
 namespace {
+
+// Rank 0 runs its own tasks on a thread beside the one that serves the
+// workers when HDF5 may be called from two threads at once.
+#ifdef H5_HAVE_THREADSAFE
+constexpr bool kTaskThread = true;
+#else
+constexpr bool kTaskThread = false;
+#endif
 
 enum Tag : int { kReady = 1, kTask = 2, kStop = 3, kResult = 4, kFailed = 5 };
 
@@ -59,6 +70,12 @@ struct Task {
 using ReplicaKey = std::tuple<std::int64_t, std::int64_t, int, int, double, double, double>;
 ReplicaKey key_of(const ReplicaResult& r) { return {r.slip, r.fork_step, r.kind, r.shape, r.alpha, r.omega, r.tau}; }
 using RelaxKey = std::tuple<std::int64_t, std::int64_t, double, std::int64_t>;
+// One response curve over fork times (the rows of one line of the table).
+using CurveKey = std::tuple<std::int64_t, int, int, double, double>;  // slip, kind, shape, alpha, omega
+CurveKey curve_of(const ReplicaResult& r) { return {r.slip, r.kind, r.shape, r.alpha, r.omega}; }
+CurveKey curve_of(std::int64_t slip, const ReplicaSpec& s) {
+  return {slip, static_cast<int>(s.kind), static_cast<int>(s.shape), s.alpha, s.omega};
+}
 RelaxKey key_of(const RelaxResult& r) { return {r.slip, r.fork_step, r.window, r.every}; }
 
 std::vector<double> encode(const Task& t) {
@@ -218,7 +235,10 @@ class Master {
       std::vector<double> stored_omegas;
       for (const auto& r : stored.results) stored_omegas.push_back(r.omega);
       adopt_stored_omegas(job_.omegas, stored_omegas);
-      for (const auto& r : stored.results) done_.insert(key_of(r));
+      for (const auto& r : stored.results) {
+        done_.insert(key_of(r));
+        if (job_.refine) samples_[curve_of(r)][r.fork_step] = r.dx_top;
+      }
       for (const auto& r : stored.relaxations) relax_done_.insert(key_of(r));
       failed_ = stored.failed;
       for (const auto& slip : stored.slips) stored_slips_[slip.index] = slip;
@@ -246,13 +266,22 @@ class Master {
           finish_selection();
           std::fprintf(stderr, "sweep: driving done at t = %g\n", driver_->engine().time());
         }
-        if (ranks_ > 1) serve(false);
-      } else {
+        if (ranks_ > 1) serve();
+      } else if (ranks_ == 1 || !kTaskThread) {
         if (queue_.empty() && in_flight_ == 0) break;
-        if (ranks_ > 1) serve(false);  // idle workers get tasks first
-        // then rank 0 works too: its results wait at most one task for it
+        if (ranks_ > 1) serve();
         if (!queue_.empty()) run_locally();
-        else if (in_flight_ > 0) serve(true);
+        else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      } else {
+        if (queue_.empty() && in_flight_ == 0 && !local_) break;
+        serve();  // idle workers get tasks first
+        // then rank 0 works too, on a thread of its own, while this one keeps
+        // answering the workers: a worker's send of its result completes only
+        // once rank 0 receives it, so a rank 0 busy with a task of its own
+        // held each worker for up to two of them (efficiency 0.62 at P = 2)
+        const bool collected = collect_local();
+        if (!local_ && !queue_.empty()) start_local();
+        else if (!collected) std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
       const auto now = std::chrono::steady_clock::now();
       if (now - last_print > std::chrono::seconds(5)) {
@@ -292,6 +321,7 @@ class Master {
 
   void select(const SlipRecord& slip) {
     selected_.push_back(slip);
+    slip_by_index_[slip.index] = slip;
     // forks just before now replay from a snapshot that must be on disk
     driver_->snapshot_now();
     const std::size_t queued_before = queue_.size();
@@ -314,7 +344,13 @@ class Master {
       std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip.index && f.fork_step == fork_step; });
       if (fork_step > driver_->last_snapshot_step()) deferred_.push_back(task);
       else queue_.push_back(task);
+      count_pending(task, +1);
     }
+    // curves whose grid is stored already (a resumed sweep) refine at once
+    for (const auto kind : job_.kinds)
+      for (const auto shape : job_.shapes)
+        for (const double alpha : job_.alphas)
+          for (const double omega : job_.omegas) refine(curve_of(slip.index, {kind, shape, alpha, omega}));
     write({});
     std::fprintf(stderr, "sweep: slip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s\n",
                  static_cast<long long>(slip.index), slip.t_start, slip.size, queue_.size() - queued_before,
@@ -340,12 +376,72 @@ class Master {
     if (!first_task_) first_task_ = std::chrono::steady_clock::now();
   }
 
-  void record(const TaskResult& result) {
-    for (const auto& r : result.rows) done_.insert(key_of(r));
+  void record(const Task& task, const TaskResult& result) {
+    for (const auto& r : result.rows) {
+      done_.insert(key_of(r));
+      if (job_.refine) samples_[curve_of(r)][r.fork_step] = r.dx_top;
+    }
     for (const auto& r : result.relaxations) relax_done_.insert(key_of(r));
     replica_steps_ += result.replica_steps;
     ++tasks_done_;
     write(result);
+    finished(task, true);
+  }
+
+  // forks.refine. A curve's next fork time is decided from its stored
+  // responses alone, and only once none of its replicas is queued or running:
+  // the fork steps it gets are then those of the bisection from the grid
+  // (refinement_step), whatever the rank count, the order tasks finish in,
+  // or where an earlier run was killed.
+  bool before_slip(const Task& task) const {
+    const auto it = slip_by_index_.find(task.slip);
+    return it != slip_by_index_.end() && static_cast<double>(task.fork_step) * dt_ <= it->second.t_start;
+  }
+  void count_pending(const Task& task, int delta) {
+    if (!job_.refine || !before_slip(task)) return;
+    for (const auto& spec : task.replicas) pending_[curve_of(task.slip, spec)] += delta;
+  }
+  // A task ended (stored, or failed: then its curves refine no further in this run).
+  void finished(const Task& task, bool ok) {
+    if (!job_.refine) return;
+    count_pending(task, -1);
+    if (!before_slip(task)) return;
+    for (const auto& spec : task.replicas) {
+      const CurveKey curve = curve_of(task.slip, spec);
+      if (!ok) blocked_.insert(curve);
+      refine(curve);
+    }
+  }
+  void refine(const CurveKey& curve) {
+    if (!job_.refine || blocked_.count(curve)) return;
+    if (const auto p = pending_.find(curve); p != pending_.end() && p->second > 0) return;
+    const auto found = samples_.find(curve);
+    if (found == samples_.end()) return;
+    const auto& [slip_index, kind, shape, alpha, omega] = curve;
+    const SlipRecord& slip = slip_by_index_.at(slip_index);
+    std::vector<std::int64_t> steps;
+    std::vector<double> dx;
+    for (const auto& [step, value] : found->second)
+      if (static_cast<double>(step) * dt_ <= slip.t_start) {
+        steps.push_back(step);
+        dx.push_back(value);
+      }
+    const auto next = refinement_step(steps, dx, dt_, slip.t_start, job_.beta * slip.size, job_.rule, *job_.refine);
+    if (!next) return;
+    const ReplicaSpec spec{static_cast<PulseKind>(kind), static_cast<PulseShape>(shape), alpha, omega};
+    // with the other curves that want this fork and are not started yet: one
+    // replay, one shared reference
+    auto task = std::find_if(queue_.begin(), queue_.end(),
+                             [&](const Task& t) { return t.slip == slip_index && t.fork_step == *next; });
+    if (task == queue_.end()) {
+      // ahead of the grid's tasks: a bisection is a chain, started as early as it can be
+      queue_.push_front(Task{slip_index, *next, {}, false});
+      task = queue_.begin();
+      ++tasks_total_;
+      std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip_index && f.fork_step == *next; });
+    }
+    task->replicas.push_back(spec);
+    ++pending_[curve];
   }
 
   void write(const TaskResult& result) {
@@ -371,26 +467,68 @@ class Master {
     queue_.pop_front();
     try {
       TaskResult result = run_task(job_, task);
-      record(stamp(result, 0));
+      record(task, stamp(result, 0));
     } catch (const std::exception& e) {
       failed_.push_back({task.slip, task.fork_step, e.what()});
       ++tasks_done_;
       write({});
+      finished(task, false);
     }
   }
 
-  // Hands out tasks and takes results; blocks for a message when asked to.
-  void serve(bool block) {
+  // Rank 0's own task when there are workers: run on a thread while this one
+  // serves them (MPI is called from this thread only; HDF5 is built
+  // thread-safe). Only once the trajectory is driven, so the thread reads a
+  // trajectory that nothing writes any more.
+  struct Local {
+    SweepJob job;
+    Task task;
+    std::optional<TaskResult> result;
+    std::string error;
+    std::atomic<bool> done{false};
+    std::thread thread;
+    ~Local() {
+      if (thread.joinable()) thread.join();
+    }
+  };
+  void start_local() {
+    started_tasks();
+    local_ = std::make_unique<Local>();
+    local_->job = job_;
+    local_->task = queue_.front();
+    queue_.pop_front();
+    Local* l = local_.get();
+    l->thread = std::thread([l]() {
+      try {
+        l->result = run_task(l->job, l->task);
+      } catch (const std::exception& e) {
+        l->error = e.what();
+      }
+      l->done.store(true, std::memory_order_release);
+    });
+  }
+  // Records rank 0's task when it has ended; false while it runs (or none does).
+  bool collect_local() {
+    if (!local_ || !local_->done.load(std::memory_order_acquire)) return false;
+    local_->thread.join();
+    const std::unique_ptr<Local> l = std::move(local_);
+    if (l->result) {
+      record(l->task, stamp(*l->result, 0));
+    } else {
+      failed_.push_back({l->task.slip, l->task.fork_step, l->error});
+      ++tasks_done_;
+      write({});
+      finished(l->task, false);
+    }
+    return true;
+  }
+
+  // Takes every result that has arrived and hands out tasks to idle workers.
+  void serve() {
     while (true) {
       int flag = 0;
       MPI_Status status;
-      if (block) {
-        wait_for_message(MPI_ANY_SOURCE, &status);
-        flag = 1;
-        block = false;
-      } else {
-        MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
-      }
+      MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
       if (flag) {
         const int source = status.MPI_SOURCE;
         if (status.MPI_TAG == kFailed) {
@@ -398,11 +536,12 @@ class Master {
           MPI_Get_count(&status, MPI_CHAR, &length);
           std::string message(static_cast<std::size_t>(length), '\0');
           MPI_Recv(message.data(), length, MPI_CHAR, source, kFailed, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-          const Task& t = assigned_[source];
+          const Task t = assigned_[source];
           failed_.push_back({t.slip, t.fork_step, message});
           ++tasks_done_;
           --in_flight_;
           write({});
+          finished(t, false);
         } else {
           int length = 0;
           MPI_Get_count(&status, MPI_DOUBLE, &length);
@@ -410,8 +549,8 @@ class Master {
           MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
           if (status.MPI_TAG == kResult) {
             TaskResult result = decode_result(buffer);
-            record(stamp(result, source));
             --in_flight_;
+            record(assigned_[source], stamp(result, source));
           }
         }
         idle_.push_back(source);
@@ -434,7 +573,7 @@ class Master {
     const double elapsed =
         first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
-    const std::size_t left = queue_.size() + deferred_.size() + static_cast<std::size_t>(in_flight_);
+    const std::size_t left = queue_.size() + deferred_.size() + static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0);
     const double per_task = tasks_done_ > 0 ? elapsed / static_cast<double>(tasks_done_) : NAN;
     std::fprintf(stderr, "sweep: t = %.1f / %.1f, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n",
                  driver_->engine().time(), static_cast<double>(target_) * dt_, tasks_done_, left, tasks_total_, rate,
@@ -454,11 +593,16 @@ class Master {
   std::map<std::int64_t, SlipRecord> stored_slips_;
   std::set<ReplicaKey> done_;
   std::set<RelaxKey> relax_done_;
+  std::map<std::int64_t, SlipRecord> slip_by_index_;           // the slips selected in this run
+  std::map<CurveKey, std::map<std::int64_t, double>> samples_;  // forks.refine: fork step -> dx_top
+  std::map<CurveKey, int> pending_;                             // its replicas queued or running
+  std::set<CurveKey> blocked_;                                  // a task of it failed in this run
   std::vector<FailedTask> failed_;
   std::deque<Task> queue_;
   std::list<Task> deferred_;  // forks after a slip, not yet driven to
   std::deque<int> idle_;
   std::map<int, Task> assigned_;
+  std::unique_ptr<Local> local_;  // rank 0's task in progress (with workers)
   int in_flight_ = 0;
   std::size_t tasks_total_ = 0, tasks_done_ = 0;
   double replica_steps_ = 0;
@@ -534,6 +678,9 @@ void print_job_size(const SweepJob& job, const Config& scene) {
                  forks ? std::to_string(*forks).c_str() : "the window since the previous slip sets the",
                  slips ? std::to_string(*slips).c_str() : "every selected slip up to trajectory.until:");
   }
+  if (job.refine)
+    std::fprintf(stderr, "sweep: forks.refine = %g: then more fork times where a curve's advance time is interpolated, "
+                         "until that interval is narrower than %g\n", *job.refine, *job.refine);
   for (const double alpha : job.alphas)
     if (alpha > 0.05)
       std::fprintf(stderr, "sweep: warning: pulses.alpha = %g is outside the linear regime (alpha < 0.05, SPEC)\n", alpha);
@@ -542,7 +689,9 @@ void print_job_size(const SweepJob& job, const Config& scene) {
 }  // namespace
 
 int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run, bool solo_replicas) {
-  MPI_Init(nullptr, nullptr);
+  // rank 0 runs its own tasks on a thread; its main thread alone calls MPI
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
   int rank = 0, ranks = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
