@@ -412,25 +412,25 @@ int main(int argc, char** argv) {
     // ---- the table ---------------------------------------------------------
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const Setting ref_a{ref_dt, config.neighbour.skin}, ref_b{b_ref_dt, b_config.neighbour.skin};
-    std::printf("# (a) err_Pi = |Pi - Pi(ref_dt_a)| / |Pi(ref_dt_a)|, err_Pi_dt4 = against the row's own dt/4; cost_a = CPU s "
+    std::printf("# (a) err_Pi_hH = the same at horizon H (decides recommended_dt); err_Pi = |Pi - Pi(ref_dt_a)| / |Pi(ref_dt_a)| at tau, err_Pi_dt4 = against the row's own dt/4; cost_a = CPU s "
                 "per time unit of a replica (scene a)\n");
     std::printf("# (b) err_X = |X - X(ref_dt_b)| / X(ref_dt_b) +- unc (block standard errors of both, combined, same units); "
                 "ks = two-sample KS distance of slip sizes, ks_crit = its 5%% critical value; cost_b = CPU s per time unit of "
                 "a driven run (scene b)\n");
-    std::printf("%-9s %-6s %-8s %-8s %-10s %-10s %-20s %-20s %-6s %-8s %s\n", "dt", "skin", "cost_a", "cost_b", "err_Pi",
-                "err_Pi_dt4", "err_sigma+-unc", "err_W+-unc", "ks", "ks_crit", "slips");
+    std::printf("%-9s %-6s %-8s %-8s %-10s %-10s %-10s %-20s %-20s %-6s %-8s %s\n", "dt", "skin", "cost_a", "cost_b",
+                ("err_Pi_h" + fmt(recommend_horizon)).c_str(), "err_Pi", "err_Pi_dt4", "err_sigma+-unc", "err_W+-unc", "ks", "ks_crit", "slips");
     double best_cost = std::numeric_limits<double>::infinity();
     std::optional<double> recommended;
     for (const Setting& row : rows) {
       const Setting b_row{row.dt, row.skin == config.neighbour.skin ? b_config.neighbour.skin : row.skin};
-      double err_pi = nan, err_pi4 = nan, cost_a = nan;
+      double err_pi = nan, err_pi4 = nan, cost_a = nan, err_at = nan;
       if (pi.count(row) && pi.count(ref_a)) {
         err_pi = std::fabs(pi[row].pi - pi[ref_a].pi) / std::fabs(pi[ref_a].pi);
         cost_a = pi[row].cost;
         const Setting own{row.dt / 4, row.skin};
         if (pi.count(own)) err_pi4 = std::fabs(pi[row].pi - pi[own].pi) / std::fabs(pi[own].pi);
         const std::size_t hi = std::find(horizons.begin(), horizons.end(), recommend_horizon) - horizons.begin();
-        const double err_at = std::fabs(pi_h[row][hi] - pi_h[ref_a][hi]) / std::fabs(pi_h[ref_a][hi]);
+        err_at = std::fabs(pi_h[row][hi] - pi_h[ref_a][hi]) / std::fabs(pi_h[ref_a][hi]);
         if (row.skin == config.neighbour.skin && err_at < 0.01 && cost_a < best_cost) {
           best_cost = cost_a;
           recommended = row.dt;
@@ -453,8 +453,8 @@ int main(int argc, char** argv) {
       char sig[32], w[32];
       std::snprintf(sig, sizeof sig, "%.2e+-%.1e", es, esu);
       std::snprintf(w, sizeof w, "%.2e+-%.1e", ew, ewu);
-      std::printf("%-9.4g %-6.3g %-8.4f %-8.4f %-10.3e %-10.3e %-20s %-20s %-6.3f %-8.3f %zu\n", row.dt, row.skin, cost_a,
-                  cost_b, err_pi, err_pi4, sig, w, ks, ksc, n_slips);
+      std::printf("%-9.4g %-6.3g %-8.4f %-8.4f %-10.3e %-10.3e %-10.3e %-20s %-20s %-6.3f %-8.3f %zu\n", row.dt, row.skin,
+                  cost_a, cost_b, err_at, err_pi, err_pi4, sig, w, ks, ksc, n_slips);
     }
     if (stats.count(ref_b))
       std::printf("b_reference dt %.6g slips %zu sigma_stick/P0 %.6g +- %.2g W %.6g +- %.2g\n", b_ref_dt,
