@@ -119,13 +119,13 @@ std::vector<ReplicaEnd> run_batch(const ForkPoint& fork, std::int64_t k, double 
   return ends;
 }
 
-// How many of `pending` lanes the next batch takes: a batch of 16 lanes costs
-// about what 9 to 10 solo replicas cost on the machines measured, one of 8
-// about 6 (bench/run_bench_replicas.sh, batch_width lines), so fuller batches
-// first and the last few lanes alone.
+// How many of `pending` lanes the next batch takes. A batch of 16 lanes
+// costs about what 8.5 solo replicas cost, one of 8 about 4.3 (the same per
+// lane on the AMD EPYC measured: bench/run_bench_replicas.sh, batch_width
+// lines), so: 16 from 13 lanes on, 8 from 5 on, and fewer alone.
 int batch_size(std::size_t pending) {
-  if (pending >= 12) return static_cast<int>(std::min<std::size_t>(pending, BatchedEngine::kMaxLanes));
-  if (pending >= 6) return static_cast<int>(std::min<std::size_t>(pending, 8));
+  if (pending >= 13) return static_cast<int>(std::min<std::size_t>(pending, BatchedEngine::kMaxLanes));
+  if (pending >= 5) return static_cast<int>(std::min<std::size_t>(pending, 8));
   return 0;
 }
 
