@@ -1,35 +1,230 @@
 #include "engine/contact_batch.hpp"
 
-namespace slipfork {
-
-void ContactBatch::reserve(std::size_t n) {
-  if (capacity() >= n) return;
-  for (auto* v : {&i, &j, &k}) v->resize(n);
-  for (auto* v : {&dx, &dy, &dz, &rsq, &sx, &sy, &sz, &fx, &fy, &fz, &tx, &ty, &tz}) v->resize(n);
-}
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SLIPFORK_X86_DISPATCH 1
+#include <immintrin.h>
+// GCC 12 warns about its own _mm512_undefined_pd inside the intrinsics
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+namespace slipfork {
+
+void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double guard_sq) {
+  const std::size_t np = list.pairs();
+  const std::size_t cap = np + 8;  // the AVX-512 selection stores whole vectors past the last entry
+  for (auto* v : {&i, &j, &k}) v->resize(cap);
+  for (auto* v : {&dx, &dy, &dz, &rsq, &meff, &sx, &sy, &sz}) v->resize(cap);
+  for (auto* v : {&fi8, &fj8}) v->resize(8 * cap);
+  force8.resize(8 * static_cast<std::size_t>(p.total()));
+  slot_i.resize(np);
+  slot_reach_sq.resize(np);
+  slot_guard_sq.resize(np);
+  slot_meff.resize(np);
+  const auto& row = list.row_start();
+  const auto& partner = list.partner();
+  const double* rad = p.radius.data();
+  const double* cim = p.contact_inv_mass.data();
+  for (int a = 0; a < list.rows(); ++a)
+    for (int s = row[a]; s < row[a + 1]; ++s) {
+      const int b = partner[s];
+      // the very expressions the step evaluated per pair before: the same bits
+      const double radsum = rad[a] + rad[b];
+      slot_i[s] = a;
+      slot_reach_sq[s] = radsum * radsum;
+      slot_guard_sq[s] = guard_sq * radsum * radsum;
+      slot_meff[s] = 1.0 / (cim[a] + cim[b]);
+    }
+}
+
+namespace {
+
+std::size_t select_portable(const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b,
+                            double* __restrict shear_x, double* __restrict shear_y, double* __restrict shear_z,
+                            bool& too_close) {
+  const std::size_t np = list.pairs();
+  const std::int32_t* __restrict own = b.slot_i.data();
+  const std::int32_t* __restrict partner = list.partner().data();
+  const double* __restrict reach = b.slot_reach_sq.data();
+  const double* __restrict guard = b.slot_guard_sq.data();
+  const double* __restrict smeff = b.slot_meff.data();
+  const double* x = p.x.data();
+  const double* y = p.y.data();
+  const double* z = p.z.data();
+  std::int32_t *__restrict bi = b.i.data(), *__restrict bj = b.j.data(), *__restrict bk = b.k.data();
+  double *__restrict bdx = b.dx.data(), *__restrict bdy = b.dy.data(), *__restrict bdz = b.dz.data();
+  double *__restrict brsq = b.rsq.data(), *__restrict bmeff = b.meff.data();
+  double *__restrict bsx = b.sx.data(), *__restrict bsy = b.sy.data(), *__restrict bsz = b.sz.data();
+  bool close = false;
+  std::size_t n = 0;
+  // Branch-free: every pair is written at slot n, which advances only for a touching one.
+  for (std::size_t s = 0; s < np; ++s) {
+    const int i = own[s], j = partner[s];
+    double dx, dy, dz;
+    const double rsq = box.separation(x, y, z, i, j, dx, dy, dz);
+    const bool touching = !(rsq >= reach[s]);
+    close |= touching & (rsq < guard[s]);
+    const double s0 = shear_x[s], s1 = shear_y[s], s2 = shear_z[s];
+    bi[n] = i;
+    bj[n] = j;
+    bk[n] = static_cast<std::int32_t>(s);
+    bdx[n] = dx;
+    bdy[n] = dy;
+    bdz[n] = dz;
+    brsq[n] = rsq;
+    bmeff[n] = smeff[s];
+    bsx[n] = s0;
+    bsy[n] = s1;
+    bsz[n] = s2;
+    shear_x[s] = touching ? s0 : 0.0;  // contact open: the spring is forgotten
+    shear_y[s] = touching ? s1 : 0.0;
+    shear_z[s] = touching ? s2 : 0.0;
+    n += touching;
+  }
+  too_close = close;
+  return n;
+}
+
+#ifdef SLIPFORK_X86_DISPATCH
+// minimum_image eight lanes at a time: d - l where d > l/2, d + l where d < -l/2, else d
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d image(__m512d d, __m512d l, __m512d half,
+                                                                                __m512d nhalf) {
+  const __mmask8 above = _mm512_cmp_pd_mask(d, half, _CMP_GT_OQ);
+  const __mmask8 below = _mm512_cmp_pd_mask(d, nhalf, _CMP_LT_OQ);
+  const __m512d r = _mm512_mask_sub_pd(d, above, d, l);
+  return _mm512_mask_add_pd(r, below, d, l);
+}
+
+// a[idx] for the eight lanes, where the lanes' rows idx lie in [i0, i0 + 16):
+// two loads and a permute instead of a gather (rows come in order, so a
+// block of entries spans few rows). Otherwise a gather.
+struct RowWindow {
+  int i0;
+  bool near;
+  __m512i rel;
+};
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline RowWindow row_window(__m256i vi, int i0, int i_last,
+                                                                                      int n_all) {
+  RowWindow w;
+  w.i0 = i0;
+  w.near = i_last - i0 < 16 && i0 + 16 <= n_all;
+  w.rel = _mm512_cvtepi32_epi64(_mm256_sub_epi32(vi, _mm256_set1_epi32(i0)));
+  return w;
+}
+__attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d row_load(const double* a, const RowWindow& w,
+                                                                                  __m256i vi, __mmask8 live) {
+  if (w.near) return _mm512_permutex2var_pd(_mm512_loadu_pd(a + w.i0), w.rel, _mm512_loadu_pd(a + w.i0 + 8));
+  return _mm512_mask_i32gather_pd(_mm512_setzero_pd(), live, vi, a, 8);
+}
+
+// The same selection eight slots at a time. Compress into a register and
+// store the whole vector (a compress straight to memory is slow on Zen 4).
+__attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
+    const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b, double* __restrict shear_x,
+    double* __restrict shear_y, double* __restrict shear_z, bool& too_close) {
+  const std::size_t np = list.pairs();
+  const std::int32_t* own = b.slot_i.data();
+  const std::int32_t* partner = list.partner().data();
+  const double* reach = b.slot_reach_sq.data();
+  const double* guard = b.slot_guard_sq.data();
+  const double* smeff = b.slot_meff.data();
+  const double* x = p.x.data();
+  const double* y = p.y.data();
+  const double* z = p.z.data();
+  const int n_all = p.total();
+  std::int32_t *bi = b.i.data(), *bj = b.j.data(), *bk = b.k.data();
+  double *bdx = b.dx.data(), *bdy = b.dy.data(), *bdz = b.dz.data();
+  double *brsq = b.rsq.data(), *bmeff = b.meff.data();
+  double *bsx = b.sx.data(), *bsy = b.sy.data(), *bsz = b.sz.data();
+  const __m512d lx = _mm512_set1_pd(box.lx), hx = _mm512_set1_pd(0.5 * box.lx), nhx = _mm512_set1_pd(-(0.5 * box.lx));
+  const __m512d ly = _mm512_set1_pd(box.ly), hy = _mm512_set1_pd(0.5 * box.ly), nhy = _mm512_set1_pd(-(0.5 * box.ly));
+  const __m512d zero = _mm512_setzero_pd();
+  const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  __mmask8 close = 0;
+  std::size_t n = 0;
+  for (std::size_t s = 0; s < np; s += 8) {
+    const __mmask8 live = np - s >= 8 ? __mmask8(0xFF) : __mmask8((1u << (np - s)) - 1);
+    const __m256i vi = _mm256_maskz_loadu_epi32(live, own + s);
+    const __m256i vj = _mm256_maskz_loadu_epi32(live, partner + s);
+    const RowWindow w = row_window(vi, own[s], own[std::min(s + 7, np - 1)], n_all);
+    const __m512d dx = image(_mm512_sub_pd(row_load(x, w, vi, live),
+                                           _mm512_mask_i32gather_pd(zero, live, vj, x, 8)),
+                             lx, hx, nhx);
+    const __m512d dy = image(_mm512_sub_pd(row_load(y, w, vi, live),
+                                           _mm512_mask_i32gather_pd(zero, live, vj, y, 8)),
+                             ly, hy, nhy);
+    const __m512d dz = _mm512_sub_pd(row_load(z, w, vi, live),
+                                     _mm512_mask_i32gather_pd(zero, live, vj, z, 8));
+    const __m512d rsq =
+        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+    const __mmask8 touching = _mm512_mask_cmp_pd_mask(live, rsq, _mm512_maskz_loadu_pd(live, reach + s), _CMP_NGE_UQ);
+    close |= _mm512_mask_cmp_pd_mask(touching, rsq, _mm512_maskz_loadu_pd(live, guard + s), _CMP_LT_OQ);
+    const __m512d s0 = _mm512_maskz_loadu_pd(live, shear_x + s);
+    const __m512d s1 = _mm512_maskz_loadu_pd(live, shear_y + s);
+    const __m512d s2 = _mm512_maskz_loadu_pd(live, shear_z + s);
+    const __mmask8 open = live & static_cast<__mmask8>(~touching);
+    _mm512_mask_storeu_pd(shear_x + s, open, zero);  // contact open: the spring is forgotten
+    _mm512_mask_storeu_pd(shear_y + s, open, zero);
+    _mm512_mask_storeu_pd(shear_z + s, open, zero);
+    const __m256i vk = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(s)), iota);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(bi + n), _mm256_maskz_compress_epi32(touching, vi));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(bj + n), _mm256_maskz_compress_epi32(touching, vj));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(bk + n), _mm256_maskz_compress_epi32(touching, vk));
+    _mm512_storeu_pd(bdx + n, _mm512_maskz_compress_pd(touching, dx));
+    _mm512_storeu_pd(bdy + n, _mm512_maskz_compress_pd(touching, dy));
+    _mm512_storeu_pd(bdz + n, _mm512_maskz_compress_pd(touching, dz));
+    _mm512_storeu_pd(brsq + n, _mm512_maskz_compress_pd(touching, rsq));
+    _mm512_storeu_pd(bmeff + n, _mm512_maskz_compress_pd(touching, _mm512_maskz_loadu_pd(live, smeff + s)));
+    _mm512_storeu_pd(bsx + n, _mm512_maskz_compress_pd(touching, s0));
+    _mm512_storeu_pd(bsy + n, _mm512_maskz_compress_pd(touching, s1));
+    _mm512_storeu_pd(bsz + n, _mm512_maskz_compress_pd(touching, s2));
+    n += static_cast<std::size_t>(__builtin_popcount(touching));
+  }
+  too_close = close != 0;
+  return n;
+}
+
+// The AVX-512 kernels where the host has them; SLIPFORK_NO_AVX512 set in the
+// environment forces the portable ones (which give the same bits), for tests.
+bool use_avx512() {
+  static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                          __builtin_cpu_supports("avx512dq") && std::getenv("SLIPFORK_NO_AVX512") == nullptr;
+  return yes;
+}
+#endif
+
+}  // namespace
+
+std::size_t select_contacts(const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b,
+                            double* shear_x, double* shear_y, double* shear_z, bool& too_close) {
+#ifdef SLIPFORK_X86_DISPATCH
+  if (use_avx512()) return select_avx512(list, box, p, b, shear_x, shear_y, shear_z, too_close);
+#endif
+  return select_portable(list, box, p, b, shear_x, shear_y, shear_z, too_close);
+}
+
+namespace {
+
+#ifdef SLIPFORK_X86_DISPATCH
 __attribute__((target_clones("avx2", "default")))
 #endif
-void evaluate_contacts(const ContactParams& law_in, double dt, std::size_t n, ContactBatch& b, const Particles& p,
-                       const double* shear_x, const double* shear_y, const double* shear_z) {
+void evaluate_portable(const ContactParams& law_in, double dt, std::size_t n, ContactBatch& b, const Particles& p) {
   const ContactParams law = law_in;  // a local copy: the stores below cannot alias it
   const std::int32_t* __restrict bi = b.i.data();
   const std::int32_t* __restrict bj = b.j.data();
-  const std::int32_t* __restrict bk = b.k.data();
   const double* __restrict dx = b.dx.data();
   const double* __restrict dy = b.dy.data();
   const double* __restrict dz = b.dz.data();
   const double* __restrict rsq = b.rsq.data();
+  const double* __restrict meff = b.meff.data();
   double* __restrict sx = b.sx.data();
   double* __restrict sy = b.sy.data();
   double* __restrict sz = b.sz.data();
-  double* __restrict fx = b.fx.data();
-  double* __restrict fy = b.fy.data();
-  double* __restrict fz = b.fz.data();
-  double* __restrict tx = b.tx.data();
-  double* __restrict ty = b.ty.data();
-  double* __restrict tz = b.tz.data();
+  double* __restrict fi8 = b.fi8.data();
+  double* __restrict fj8 = b.fj8.data();
   const double* __restrict vx = p.vx.data();
   const double* __restrict vy = p.vy.data();
   const double* __restrict vz = p.vz.data();
@@ -37,24 +232,282 @@ void evaluate_contacts(const ContactParams& law_in, double dt, std::size_t n, Co
   const double* __restrict wy = p.wy.data();
   const double* __restrict wz = p.wz.data();
   const double* __restrict rad = p.radius.data();
-  const double* __restrict cim = p.contact_inv_mass.data();
   // The arrays are distinct; GCC gives up its alias checks past ten arrays.
 #pragma GCC ivdep
   for (std::size_t m = 0; m < n; ++m) {
-    const int i = bi[m], j = bj[m], k = bk[m];
-    double s0 = shear_x[k], s1 = shear_y[k], s2 = shear_z[k];
+    const int i = bi[m], j = bj[m];
+    double s0 = sx[m], s1 = sy[m], s2 = sz[m];
+    const double ri = rad[i], rj = rad[j];
     const ContactResult c =
-        evaluate_contact(law, dt, dx[m], dy[m], dz[m], rsq[m], rad[i], rad[j], 1.0 / (cim[i] + cim[j]),
-                         vx[i] - vx[j], vy[i] - vy[j], vz[i] - vz[j], wx[i], wy[i], wz[i], wx[j], wy[j], wz[j], s0, s1, s2);
+        evaluate_contact(law, dt, dx[m], dy[m], dz[m], rsq[m], ri, rj, meff[m], vx[i] - vx[j], vy[i] - vy[j],
+                         vz[i] - vz[j], wx[i], wy[i], wz[i], wx[j], wy[j], wz[j], s0, s1, s2);
     sx[m] = s0;
     sy[m] = s1;
     sz[m] = s2;
-    fx[m] = c.fx;
-    fy[m] = c.fy;
-    fz[m] = c.fz;
-    tx[m] = c.tx;
-    ty[m] = c.ty;
-    tz[m] = c.tz;
+    double* oi = fi8 + 8 * m;
+    double* oj = fj8 + 8 * m;
+    oi[0] = oj[0] = c.fx;
+    oi[1] = oj[1] = c.fy;
+    oi[2] = oj[2] = c.fz;
+    oi[3] = -(ri * c.tx);
+    oi[4] = -(ri * c.ty);
+    oi[5] = -(ri * c.tz);
+    oj[3] = rj * c.tx;
+    oj[4] = rj * c.ty;
+    oj[5] = rj * c.tz;
+    oi[6] = oi[7] = oj[6] = oj[7] = 0.0;
+  }
+}
+
+#ifdef SLIPFORK_X86_DISPATCH
+#define SLIPFORK_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq"), always_inline)) inline
+
+// Rows r[0..7] of an 8 x 8 block to its columns.
+SLIPFORK_AVX512 void transpose8(__m512d r[8]) {
+  __m512d t[8];
+  for (int a = 0; a < 4; ++a) {
+    t[2 * a] = _mm512_unpacklo_pd(r[2 * a], r[2 * a + 1]);      // r0[0] r1[0] r0[2] r1[2] ...
+    t[2 * a + 1] = _mm512_unpackhi_pd(r[2 * a], r[2 * a + 1]);  // r0[1] r1[1] r0[3] r1[3] ...
+  }
+  __m512d u[8];
+  // pairs of rows (0,2), (1,3), (4,6), (5,7): 128-bit lanes
+  const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+  const __m512i hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+  u[0] = _mm512_permutex2var_pd(t[0], lo, t[2]);
+  u[1] = _mm512_permutex2var_pd(t[1], lo, t[3]);
+  u[2] = _mm512_permutex2var_pd(t[0], hi, t[2]);
+  u[3] = _mm512_permutex2var_pd(t[1], hi, t[3]);
+  u[4] = _mm512_permutex2var_pd(t[4], lo, t[6]);
+  u[5] = _mm512_permutex2var_pd(t[5], lo, t[7]);
+  u[6] = _mm512_permutex2var_pd(t[4], hi, t[6]);
+  u[7] = _mm512_permutex2var_pd(t[5], hi, t[7]);
+  const __m512i lo2 = _mm512_setr_epi64(0, 1, 2, 3, 8, 9, 10, 11);
+  const __m512i hi2 = _mm512_setr_epi64(4, 5, 6, 7, 12, 13, 14, 15);
+  r[0] = _mm512_permutex2var_pd(u[0], lo2, u[4]);
+  r[1] = _mm512_permutex2var_pd(u[1], lo2, u[5]);
+  r[2] = _mm512_permutex2var_pd(u[2], lo2, u[6]);
+  r[3] = _mm512_permutex2var_pd(u[3], lo2, u[7]);
+  r[4] = _mm512_permutex2var_pd(u[0], hi2, u[4]);
+  r[5] = _mm512_permutex2var_pd(u[1], hi2, u[5]);
+  r[6] = _mm512_permutex2var_pd(u[2], hi2, u[6]);
+  r[7] = _mm512_permutex2var_pd(u[3], hi2, u[7]);
+}
+
+// evaluate_contact eight contacts at a time, operation for operation (the
+// same IEEE operations in the same order, so the same bits as the portable path).
+__attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const ContactParams& law, double dt,
+                                                                         std::size_t n, ContactBatch& b,
+                                                                         const Particles& p, double* shear_x,
+                                                                         double* shear_y, double* shear_z) {
+  const std::int32_t* bi = b.i.data();
+  const std::int32_t* bj = b.j.data();
+  const std::int32_t* bk = b.k.data();
+  const double* vx = p.vx.data();
+  const double* vy = p.vy.data();
+  const double* vz = p.vz.data();
+  const double* wx = p.wx.data();
+  const double* wy = p.wy.data();
+  const double* wz = p.wz.data();
+  const double* rad = p.radius.data();
+  const int n_all = p.total();
+  double* F = b.force8.data();
+  alignas(64) double scratch[8];
+  __m512d acc = _mm512_setzero_pd();
+  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
+  const __m512d kn = _mm512_set1_pd(law.kn), kt = _mm512_set1_pd(law.kt), gn = _mm512_set1_pd(law.gamma_n);
+  const __m512d gt = _mm512_set1_pd(law.gamma_t), mu = _mm512_set1_pd(law.mu), vdt = _mm512_set1_pd(dt);
+  const __m512d sign = _mm512_set1_pd(-0.0);
+  for (std::size_t m = 0; m < n; m += 8) {
+    const __mmask8 live = n - m >= 8 ? __mmask8(0xFF) : __mmask8((1u << (n - m)) - 1);
+    const __m256i vi = _mm256_maskz_loadu_epi32(live, bi + m);
+    const __m256i vj = _mm256_maskz_loadu_epi32(live, bj + m);
+#define gather(a, idx) _mm512_mask_i32gather_pd(zero, live, idx, a, 8)
+    const RowWindow w = row_window(vi, bi[m], bi[std::min(m + 7, n - 1)], n_all);
+#define rows(a) row_load(a, w, vi, live)
+    const __m512d delx = _mm512_maskz_loadu_pd(live, b.dx.data() + m);
+    const __m512d dely = _mm512_maskz_loadu_pd(live, b.dy.data() + m);
+    const __m512d delz = _mm512_maskz_loadu_pd(live, b.dz.data() + m);
+    const __m512d rsq = _mm512_maskz_loadu_pd(live, b.rsq.data() + m);
+    const __m512d meff = _mm512_maskz_loadu_pd(live, b.meff.data() + m);
+    __m512d shear0 = _mm512_maskz_loadu_pd(live, b.sx.data() + m);
+    __m512d shear1 = _mm512_maskz_loadu_pd(live, b.sy.data() + m);
+    __m512d shear2 = _mm512_maskz_loadu_pd(live, b.sz.data() + m);
+    const __m512d radi = rows(rad), radj = gather(rad, vj);
+    const __m512d vr1 = _mm512_sub_pd(rows(vx), gather(vx, vj));
+    const __m512d vr2 = _mm512_sub_pd(rows(vy), gather(vy, vj));
+    const __m512d vr3 = _mm512_sub_pd(rows(vz), gather(vz, vj));
+    const __m512d wi1 = rows(wx), wi2 = rows(wy), wi3 = rows(wz);
+    const __m512d wj1 = gather(wx, vj), wj2 = gather(wy, vj), wj3 = gather(wz, vj);
+
+    const __m512d r = _mm512_sqrt_pd(rsq);
+    const __m512d rinv = _mm512_div_pd(one, r);
+    const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
+    const __m512d radsum = _mm512_add_pd(radi, radj);
+
+    const __m512d vnnr = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vr1, delx), _mm512_mul_pd(vr2, dely)),
+                                       _mm512_mul_pd(vr3, delz));
+    const __m512d vn1 = _mm512_mul_pd(_mm512_mul_pd(delx, vnnr), rsqinv);
+    const __m512d vn2 = _mm512_mul_pd(_mm512_mul_pd(dely, vnnr), rsqinv);
+    const __m512d vn3 = _mm512_mul_pd(_mm512_mul_pd(delz, vnnr), rsqinv);
+    const __m512d vt1 = _mm512_sub_pd(vr1, vn1);
+    const __m512d vt2 = _mm512_sub_pd(vr2, vn2);
+    const __m512d vt3 = _mm512_sub_pd(vr3, vn3);
+
+    const __m512d wr1 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi1), _mm512_mul_pd(radj, wj1)), rinv);
+    const __m512d wr2 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi2), _mm512_mul_pd(radj, wj2)), rinv);
+    const __m512d wr3 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi3), _mm512_mul_pd(radj, wj3)), rinv);
+
+    const __m512d damp = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(meff, gn), vnnr), rsqinv);
+    const __m512d ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, _mm512_sub_pd(radsum, r)), rinv), damp);
+
+    const __m512d vtr1 = _mm512_sub_pd(vt1, _mm512_sub_pd(_mm512_mul_pd(delz, wr2), _mm512_mul_pd(dely, wr3)));
+    const __m512d vtr2 = _mm512_sub_pd(vt2, _mm512_sub_pd(_mm512_mul_pd(delx, wr3), _mm512_mul_pd(delz, wr1)));
+    const __m512d vtr3 = _mm512_sub_pd(vt3, _mm512_sub_pd(_mm512_mul_pd(dely, wr1), _mm512_mul_pd(delx, wr2)));
+
+    shear0 = _mm512_add_pd(shear0, _mm512_mul_pd(vtr1, vdt));
+    shear1 = _mm512_add_pd(shear1, _mm512_mul_pd(vtr2, vdt));
+    shear2 = _mm512_add_pd(shear2, _mm512_mul_pd(vtr3, vdt));
+    const __m512d shrmag2 = _mm512_add_pd(
+        _mm512_add_pd(_mm512_mul_pd(shear0, shear0), _mm512_mul_pd(shear1, shear1)), _mm512_mul_pd(shear2, shear2));
+    const __m512d rsht = _mm512_mul_pd(
+        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(shear0, delx), _mm512_mul_pd(shear1, dely)),
+                      _mm512_mul_pd(shear2, delz)),
+        rsqinv);
+    shear0 = _mm512_sub_pd(shear0, _mm512_mul_pd(rsht, delx));
+    shear1 = _mm512_sub_pd(shear1, _mm512_mul_pd(rsht, dely));
+    shear2 = _mm512_sub_pd(shear2, _mm512_mul_pd(rsht, delz));
+
+    const __m512d damp_t = _mm512_mul_pd(meff, gt);
+    __m512d fs1 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear0), _mm512_mul_pd(damp_t, vtr1)), sign);
+    __m512d fs2 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear1), _mm512_mul_pd(damp_t, vtr2)), sign);
+    __m512d fs3 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear2), _mm512_mul_pd(damp_t, vtr3)), sign);
+    const __m512d fs_sq =
+        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(fs1, fs1), _mm512_mul_pd(fs2, fs2)), _mm512_mul_pd(fs3, fs3));
+    const __m512d fn = _mm512_mul_pd(mu, _mm512_abs_pd(_mm512_mul_pd(ccel, r)));
+    const __mmask8 capped = _mm512_cmp_pd_mask(fs_sq, _mm512_mul_pd(fn, fn), _CMP_GT_OQ);
+    const __mmask8 has_spring = _mm512_cmp_pd_mask(shrmag2, zero, _CMP_NEQ_UQ);
+    const __m512d ratio = _mm512_div_pd(fn, _mm512_sqrt_pd(fs_sq));
+    const __m512d c = _mm512_div_pd(damp_t, kt);
+    const __mmask8 rescale = capped & has_spring;
+    const __m512d scale = _mm512_maskz_mov_pd(has_spring, ratio);
+    const __m512d cv1 = _mm512_mul_pd(c, vtr1), cv2 = _mm512_mul_pd(c, vtr2), cv3 = _mm512_mul_pd(c, vtr3);
+    shear0 = _mm512_mask_mov_pd(shear0, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear0, cv1)), cv1));
+    shear1 = _mm512_mask_mov_pd(shear1, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear1, cv2)), cv2));
+    shear2 = _mm512_mask_mov_pd(shear2, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear2, cv3)), cv3));
+    fs1 = _mm512_mask_mul_pd(fs1, capped, fs1, scale);
+    fs2 = _mm512_mask_mul_pd(fs2, capped, fs2, scale);
+    fs3 = _mm512_mask_mul_pd(fs3, capped, fs3, scale);
+
+    const __m512d fx = _mm512_add_pd(_mm512_mul_pd(delx, ccel), fs1);
+    const __m512d fy = _mm512_add_pd(_mm512_mul_pd(dely, ccel), fs2);
+    const __m512d fz = _mm512_add_pd(_mm512_mul_pd(delz, ccel), fs3);
+    const __m512d tx = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(dely, fs3), _mm512_mul_pd(delz, fs2)));
+    const __m512d ty = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delz, fs1), _mm512_mul_pd(delx, fs3)));
+    const __m512d tz = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delx, fs2), _mm512_mul_pd(dely, fs1)));
+
+#undef gather
+#undef rows
+    // springs back to their list slots (distinct slots: no conflicts)
+    const __m256i vk = _mm256_maskz_loadu_epi32(live, bk + m);
+    _mm512_mask_i32scatter_pd(shear_x, live, vk, shear0, 8);
+    _mm512_mask_i32scatter_pd(shear_y, live, vk, shear1, 8);
+    _mm512_mask_i32scatter_pd(shear_z, live, vk, shear2, 8);
+
+    // the rows of fi8 and fj8: columns fx fy fz (-)r t 0 0, transposed
+    __m512d oi[8] = {fx, fy, fz,
+                     _mm512_xor_pd(_mm512_mul_pd(radi, tx), sign),
+                     _mm512_xor_pd(_mm512_mul_pd(radi, ty), sign),
+                     _mm512_xor_pd(_mm512_mul_pd(radi, tz), sign), zero, zero};
+    __m512d oj[8] = {fx, fy, fz, _mm512_mul_pd(radj, tx), _mm512_mul_pd(radj, ty), _mm512_mul_pd(radj, tz), zero, zero};
+    transpose8(oi);
+    transpose8(oj);
+    // The row sums, entry by entry in list order: the running sum restarts
+    // from 0 at a row's first entry and is added into the row's particle at
+    // its last; other entries store into a scratch row, so no branch and no
+    // store that a later load of F[i] must wait for.
+    const std::size_t count = std::min<std::size_t>(8, n - m);
+    for (std::size_t q = 0; q < count; ++q) {
+      const std::size_t e = m + q;
+      const int i = bi[e], j = bj[e];
+      const bool first = e == 0 || bi[e - 1] != i;
+      const bool last = e + 1 == n || bi[e + 1] != i;
+      acc = _mm512_add_pd(_mm512_maskz_mov_pd(first ? __mmask8(0) : __mmask8(0xFF), acc), oi[q]);
+      double* fj = F + 8 * static_cast<std::size_t>(j);
+      _mm512_storeu_pd(fj, _mm512_sub_pd(_mm512_loadu_pd(fj), oj[q]));
+      double* fi = F + 8 * static_cast<std::size_t>(i);
+      _mm512_storeu_pd(last ? fi : scratch, _mm512_add_pd(_mm512_loadu_pd(fi), acc));
+    }
+  }
+}
+
+#endif
+
+}  // namespace
+
+void evaluate_contacts(const ContactParams& law, double dt, std::size_t n, ContactBatch& b, const Particles& p,
+                       double* shear_x, double* shear_y, double* shear_z) {
+  std::fill(b.force8.begin(), b.force8.begin() + 8 * static_cast<std::size_t>(p.total()), 0.0);
+#ifdef SLIPFORK_X86_DISPATCH
+  if (use_avx512()) return evaluate_avx512(law, dt, n, b, p, shear_x, shear_y, shear_z);
+#endif
+  evaluate_portable(law, dt, n, b, p);
+  const std::int32_t* bk = b.k.data();
+  for (std::size_t m = 0; m < n; ++m) {
+    const int k = bk[m];
+    shear_x[k] = b.sx[m];
+    shear_y[k] = b.sy[m];
+    shear_z[k] = b.sz[m];
+  }
+}
+
+namespace {
+// eight doubles as one value; loads and stores through it need only double alignment
+typedef double v8d __attribute__((vector_size(64), aligned(8)));
+}  // namespace
+
+#ifdef SLIPFORK_X86_DISPATCH
+__attribute__((target_clones("avx2", "default")))
+#endif
+void accumulate_portable(std::size_t n, ContactBatch& b) {
+  const std::int32_t* __restrict bi = b.i.data();
+  const std::int32_t* __restrict bj = b.j.data();
+  const v8d* fi8 = reinterpret_cast<const v8d*>(b.fi8.data());
+  const v8d* fj8 = reinterpret_cast<const v8d*>(b.fj8.data());
+  v8d* F8 = reinterpret_cast<v8d*>(b.force8.data());
+  std::size_t m = 0;
+  while (m < n) {
+    const int i = bi[m];
+    v8d acc = {0, 0, 0, 0, 0, 0, 0, 0};
+    for (; m < n && bi[m] == i; ++m) {
+      acc += fi8[m];
+      F8[bj[m]] -= fj8[m];
+    }
+    F8[i] += acc;
+  }
+}
+
+void accumulate_contacts(std::size_t n, ContactBatch& b, Particles& p) {
+  // Row by row in list order, each component its own sum: the same sums as
+  // a plain pair loop (partners first, in row order; the row's own sum last).
+  const int n_all = p.total();
+  double* __restrict F = b.force8.data();
+#ifdef SLIPFORK_X86_DISPATCH
+  if (!use_avx512())  // the AVX-512 law summed its contacts already
+#endif
+    accumulate_portable(n, b);
+  double* __restrict fx = p.fx.data();
+  double* __restrict fy = p.fy.data();
+  double* __restrict fz = p.fz.data();
+  double* __restrict tx = p.tx.data();
+  double* __restrict ty = p.ty.data();
+  double* __restrict tz = p.tz.data();
+  for (int q = 0; q < n_all; ++q) {
+    fx[q] = F[8 * q];
+    fy[q] = F[8 * q + 1];
+    fz[q] = F[8 * q + 2];
+    tx[q] = F[8 * q + 3];
+    ty[q] = F[8 * q + 4];
+    tz[q] = F[8 * q + 5];
   }
 }
 

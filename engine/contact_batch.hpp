@@ -1,30 +1,60 @@
 // The contacts of one step laid out contiguously, so the contact law runs as
 // one loop the compiler vectorises (gather, evaluate, scatter).
 #pragma once
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
 #include "engine/contact_law.hpp"
+#include "engine/neighbours.hpp"
 #include "engine/state.hpp"
 
 namespace slipfork {
 
 struct ContactBatch {
+  // per list slot, fixed between builds (radii and masses never change):
+  std::vector<std::int32_t> slot_i;       // the row (grain) of the slot
+  std::vector<double> slot_reach_sq;      // (r_i + r_j)^2: touching when rsq < this
+  std::vector<double> slot_guard_sq;      // guard_sq (r_i + r_j) (r_i + r_j)
+  std::vector<double> slot_meff;          // 1 / (1/m_i + 1/m_j)
   // inputs, one entry per touching pair, in neighbour-list order
   std::vector<std::int32_t> i, j, k;  // grain, partner, list slot
-  std::vector<double> dx, dy, dz, rsq;  // x_i - x_j at the nearest image
-  // outputs: the updated history springs, force on i and torque vector
-  std::vector<double> sx, sy, sz, fx, fy, fz, tx, ty, tz;
+  std::vector<double> dx, dy, dz, rsq, meff;  // x_i - x_j at the nearest image
+  // history springs: in (gathered from the list), out (updated)
+  std::vector<double> sx, sy, sz;
+  // outputs, eight doubles per contact: what the contact adds to i's row sum,
+  // (f, -r_i t, 0, 0), and what it subtracts from j's, (f, r_j t, 0, 0), where
+  // f is the force on i and t the torque vector (torque on i is -r_i t, on j
+  // -r_j t); adding -r_i t is subtracting r_i t, bit for bit
+  std::vector<double> fi8, fj8;
+  // per particle accumulator, eight doubles each: (force, torque, 0, 0)
+  std::vector<double> force8;
 
-  void reserve(std::size_t n);  // sized at rebuilds, never per step
+  // Sizes the buffers and fills the slot tables after a list build.
+  void prepare(const NeighbourList& list, const Particles& p, double guard_sq);
   std::size_t capacity() const { return i.size(); }
 };
 
-// The contact law on entries [0, n). Compiled for AVX2 and for baseline
-// x86-64, chosen at run time: both give the same bits (IEEE operations lane
-// by lane, no FMA), so results do not depend on the host.
-// Particle data is read through the pair indices; springs through the list slot.
+// Finds the touching pairs of the list at the current positions, in list
+// order, into b's inputs (the springs gathered too); open pairs' springs are
+// zeroed in the list. Returns the number of touching pairs; too_close is set
+// when one is closer than the guard. The AVX-512 path (chosen at run time)
+// and the portable path give the same result: the same IEEE operations.
+std::size_t select_contacts(const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b,
+                            double* shear_x, double* shear_y, double* shear_z, bool& too_close);
+
+// The contact law on entries [0, n). Compiled for AVX-512, AVX2 and for
+// baseline x86-64, chosen at run time: all give the same bits (IEEE
+// operations lane by lane, no FMA), so results do not depend on the host.
+// Particle velocities are read through the pair indices; the updated springs
+// are written back to their list slots.
 void evaluate_contacts(const ContactParams& law, double dt, std::size_t n, ContactBatch& b, const Particles& p,
-                       const double* shear_x, const double* shear_y, const double* shear_z);
+                       double* shear_x, double* shear_y, double* shear_z);
+
+// Sets p's forces and torques to the sums of the contacts [0, n), row by row
+// in list order: fx[q] is 0 minus the contributions of earlier rows (q as
+// partner), in row order, plus q's own row summed from 0; likewise every
+// component. The sums of a plain pair loop.
+void accumulate_contacts(std::size_t n, ContactBatch& b, Particles& p);
 
 }  // namespace slipfork

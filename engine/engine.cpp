@@ -168,98 +168,18 @@ void Engine::rebuild() {
   build_X_ = plate_.X;
   build_Z_ = plate_.Z;
   list_.build(p_, box_, skin_);
-  batch_.reserve(list_.pairs());
+  batch_.prepare(list_, p_, overlap_guard_sq_);
 }
 
 void Engine::compute_forces() {
-  const int n_all = p_.total();
-  double* __restrict fx = p_.fx.data();
-  double* __restrict fy = p_.fy.data();
-  double* __restrict fz = p_.fz.data();
-  double* __restrict tx = p_.tx.data();
-  double* __restrict ty = p_.ty.data();
-  double* __restrict tz = p_.tz.data();
-  std::fill(fx, fx + n_all, 0.0);
-  std::fill(fy, fy + n_all, 0.0);
-  std::fill(fz, fz + n_all, 0.0);
-  std::fill(tx, tx + n_all, 0.0);
-  std::fill(ty, ty + n_all, 0.0);
-  std::fill(tz, tz + n_all, 0.0);
-  const double* x = p_.x.data();
-  const double* y = p_.y.data();
-  const double* z = p_.z.data();
-  const double* rad = p_.radius.data();
-  const std::int32_t* row = list_.row_start().data();
-  const std::int32_t* partner = list_.partner().data();
   double* sx = list_.shear_x().data();
   double* sy = list_.shear_y().data();
   double* sz = list_.shear_z().data();
-  // Gather: the touching pairs, in list order.
-  ContactBatch& b = batch_;
-  std::int32_t *bi = b.i.data(), *bj = b.j.data(), *bk = b.k.data();
-  double *bdx = b.dx.data(), *bdy = b.dy.data(), *bdz = b.dz.data(), *brsq = b.rsq.data();
   bool too_close = false;
-  std::size_t n = 0;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double ri = rad[i];
-    for (int k = row[i]; k < row[i + 1]; ++k) {
-      const int j = partner[k];
-      double dx, dy, dz;
-      const double rsq = box_.separation(x, y, z, i, j, dx, dy, dz);
-      const double radsum = ri + rad[j];
-      if (rsq >= radsum * radsum) {
-        sx[k] = sy[k] = sz[k] = 0.0;  // contact open: the spring is forgotten
-        continue;
-      }
-      too_close |= rsq < overlap_guard_sq_ * radsum * radsum;
-      bi[n] = i;
-      bj[n] = j;
-      bk[n] = k;
-      bdx[n] = dx;
-      bdy[n] = dy;
-      bdz[n] = dz;
-      brsq[n] = rsq;
-      ++n;
-    }
-  }
+  const std::size_t n = select_contacts(list_, box_, p_, batch_, sx, sy, sz, too_close);
   overlap_flag_ = too_close;
-
-  evaluate_contacts(law_, dt_, n, b, p_, sx, sy, sz);
-
-  // Scatter, row by row in list order: the sums are those of a plain pair loop.
-  const double *bfx = b.fx.data(), *bfy = b.fy.data(), *bfz = b.fz.data();
-  const double *btx = b.tx.data(), *bty = b.ty.data(), *btz = b.tz.data();
-  const double *bsx = b.sx.data(), *bsy = b.sy.data(), *bsz = b.sz.data();
-  std::size_t m = 0;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double ri = rad[i];
-    double fxi = 0, fyi = 0, fzi = 0, txi = 0, tyi = 0, tzi = 0;
-    for (; m < n && bi[m] == i; ++m) {
-      const int j = bj[m], k = bk[m];
-      sx[k] = bsx[m];
-      sy[k] = bsy[m];
-      sz[k] = bsz[m];
-      fxi += bfx[m];
-      fyi += bfy[m];
-      fzi += bfz[m];
-      txi -= ri * btx[m];
-      tyi -= ri * bty[m];
-      tzi -= ri * btz[m];
-      fx[j] -= bfx[m];
-      fy[j] -= bfy[m];
-      fz[j] -= bfz[m];
-      const double rj = rad[j];
-      tx[j] -= rj * btx[m];
-      ty[j] -= rj * bty[m];
-      tz[j] -= rj * btz[m];
-    }
-    fx[i] += fxi;
-    fy[i] += fyi;
-    fz[i] += fzi;
-    tx[i] += txi;
-    ty[i] += tyi;
-    tz[i] += tzi;
-  }
+  evaluate_contacts(law_, dt_, n, batch_, p_, sx, sy, sz);
+  accumulate_contacts(n, batch_, p_);
 }
 
 void Engine::sum_plate_forces() {
@@ -519,7 +439,7 @@ void Engine::restore(const DynamicState& s) {
   plate_.Z = s.build_Z;
   place_top_plate();
   list_.build(p_, box_, skin_);
-  batch_.reserve(list_.pairs());
+  batch_.prepare(list_, p_, overlap_guard_sq_);
   list_.set_history({s.contact_i, s.contact_j, s.contact_sx, s.contact_sy, s.contact_sz});
   build_x_ = s.build_x;
   build_y_ = s.build_y;
