@@ -13,7 +13,7 @@
 
 namespace slipfork {
 
-void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double guard_sq) {
+void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double guard) {
   const std::size_t np = list.pairs();
   const std::size_t cap = np + 8;  // the AVX-512 selection stores whole vectors past the last entry
   for (auto* v : {&i, &j, &k}) v->resize(cap);
@@ -23,6 +23,9 @@ void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double
   slot_i.resize(np);
   slot_reach_sq.resize(np);
   slot_guard_sq.resize(np);
+  guard_sq = guard;
+  // the row sums start from zero; accumulate_contacts leaves them zero again
+  std::fill(force8.begin(), force8.end(), 0.0);
   slot_meff.resize(np);
   const auto& row = list.row_start();
   const auto& partner = list.partner();
@@ -35,7 +38,7 @@ void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double
       const double radsum = rad[a] + rad[b];
       slot_i[s] = a;
       slot_reach_sq[s] = radsum * radsum;
-      slot_guard_sq[s] = guard_sq * radsum * radsum;
+      slot_guard_sq[s] = guard * radsum * radsum;
       slot_meff[s] = 1.0 / (cim[a] + cim[b]);
     }
 }
@@ -129,7 +132,6 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
   const std::int32_t* own = b.slot_i.data();
   const std::int32_t* partner = list.partner().data();
   const double* reach = b.slot_reach_sq.data();
-  const double* guard = b.slot_guard_sq.data();
   const double* smeff = b.slot_meff.data();
   const double* x = p.x.data();
   const double* y = p.y.data();
@@ -143,7 +145,6 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
   const __m512d ly = _mm512_set1_pd(box.ly), hy = _mm512_set1_pd(0.5 * box.ly), nhy = _mm512_set1_pd(-(0.5 * box.ly));
   const __m512d zero = _mm512_setzero_pd();
   const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  __mmask8 close = 0;
   std::size_t n = 0;
   for (std::size_t s = 0; s < np; s += 8) {
     const __mmask8 live = np - s >= 8 ? __mmask8(0xFF) : __mmask8((1u << (np - s)) - 1);
@@ -161,7 +162,6 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
     const __m512d rsq =
         _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
     const __mmask8 touching = _mm512_mask_cmp_pd_mask(live, rsq, _mm512_maskz_loadu_pd(live, reach + s), _CMP_NGE_UQ);
-    close |= _mm512_mask_cmp_pd_mask(touching, rsq, _mm512_maskz_loadu_pd(live, guard + s), _CMP_LT_OQ);
     const __m512d s0 = _mm512_maskz_loadu_pd(live, shear_x + s);
     const __m512d s1 = _mm512_maskz_loadu_pd(live, shear_y + s);
     const __m512d s2 = _mm512_maskz_loadu_pd(live, shear_z + s);
@@ -183,7 +183,7 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
     _mm512_storeu_pd(bsz + n, _mm512_maskz_compress_pd(touching, s2));
     n += static_cast<std::size_t>(__builtin_popcount(touching));
   }
-  too_close = close != 0;
+  too_close = false;  // the AVX-512 law checks the guard
   return n;
 }
 
@@ -295,7 +295,7 @@ SLIPFORK_AVX512 void transpose8(__m512d r[8]) {
 
 // evaluate_contact eight contacts at a time, operation for operation (the
 // same IEEE operations in the same order, so the same bits as the portable path).
-__attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const ContactParams& law, double dt,
+__attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const ContactParams& law, double dt,
                                                                          std::size_t n, ContactBatch& b,
                                                                          const Particles& p, double* shear_x,
                                                                          double* shear_y, double* shear_z) {
@@ -312,7 +312,10 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const 
   const int n_all = p.total();
   double* F = b.force8.data();
   alignas(64) double scratch[8];
+  alignas(64) double new_sx[8], new_sy[8], new_sz[8];
   __m512d acc = _mm512_setzero_pd();
+  const __m512d guard = _mm512_set1_pd(b.guard_sq);
+  __mmask8 close = 0;
   const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
   const __m512d kn = _mm512_set1_pd(law.kn), kt = _mm512_set1_pd(law.kt), gn = _mm512_set1_pd(law.gamma_n);
   const __m512d gt = _mm512_set1_pd(law.gamma_t), mu = _mm512_set1_pd(law.mu), vdt = _mm512_set1_pd(dt);
@@ -343,6 +346,8 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const 
     const __m512d rinv = _mm512_div_pd(one, r);
     const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
     const __m512d radsum = _mm512_add_pd(radi, radj);
+    // the overlap guard, guard_sq radsum radsum as the portable selection has it
+    close |= _mm512_mask_cmp_pd_mask(live, rsq, _mm512_mul_pd(_mm512_mul_pd(guard, radsum), radsum), _CMP_LT_OQ);
 
     const __m512d vnnr = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vr1, delx), _mm512_mul_pd(vr2, dely)),
                                        _mm512_mul_pd(vr3, delz));
@@ -407,11 +412,9 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const 
 
 #undef gather
 #undef rows
-    // springs back to their list slots (distinct slots: no conflicts)
-    const __m256i vk = _mm256_maskz_loadu_epi32(live, bk + m);
-    _mm512_mask_i32scatter_pd(shear_x, live, vk, shear0, 8);
-    _mm512_mask_i32scatter_pd(shear_y, live, vk, shear1, 8);
-    _mm512_mask_i32scatter_pd(shear_z, live, vk, shear2, 8);
+    _mm512_store_pd(new_sx, shear0);
+    _mm512_store_pd(new_sy, shear1);
+    _mm512_store_pd(new_sz, shear2);
 
     // the rows of fi8 and fj8: columns fx fy fz (-)r t 0 0, transposed
     __m512d oi[8] = {fx, fy, fz,
@@ -428,7 +431,10 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const 
     const std::size_t count = std::min<std::size_t>(8, n - m);
     for (std::size_t q = 0; q < count; ++q) {
       const std::size_t e = m + q;
-      const int i = bi[e], j = bj[e];
+      const int i = bi[e], j = bj[e], k = bk[e];
+      shear_x[k] = new_sx[q];  // the spring back to its list slot
+      shear_y[k] = new_sy[q];
+      shear_z[k] = new_sz[q];
       const bool first = e == 0 || bi[e - 1] != i;
       const bool last = e + 1 == n || bi[e + 1] != i;
       acc = _mm512_add_pd(_mm512_maskz_mov_pd(first ? __mmask8(0) : __mmask8(0xFF), acc), oi[q]);
@@ -438,6 +444,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const 
       _mm512_storeu_pd(last ? fi : scratch, _mm512_add_pd(_mm512_loadu_pd(fi), acc));
     }
   }
+  return close != 0;
 }
 
 #endif
@@ -445,10 +452,12 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) void evaluate_avx512(const 
 }  // namespace
 
 void evaluate_contacts(const ContactParams& law, double dt, std::size_t n, ContactBatch& b, const Particles& p,
-                       double* shear_x, double* shear_y, double* shear_z) {
-  std::fill(b.force8.begin(), b.force8.begin() + 8 * static_cast<std::size_t>(p.total()), 0.0);
+                       double* shear_x, double* shear_y, double* shear_z, bool& too_close) {
 #ifdef SLIPFORK_X86_DISPATCH
-  if (use_avx512()) return evaluate_avx512(law, dt, n, b, p, shear_x, shear_y, shear_z);
+  if (use_avx512()) {
+    too_close |= evaluate_avx512(law, dt, n, b, p, shear_x, shear_y, shear_z);
+    return;
+  }
 #endif
   evaluate_portable(law, dt, n, b, p);
   const std::int32_t* bk = b.k.data();
@@ -508,6 +517,7 @@ void accumulate_contacts(std::size_t n, ContactBatch& b, Particles& p) {
     tx[q] = F[8 * q + 3];
     ty[q] = F[8 * q + 4];
     tz[q] = F[8 * q + 5];
+    for (int c = 0; c < 8; ++c) F[8 * q + c] = 0.0;  // ready for the next evaluation
   }
 }
 

@@ -17,6 +17,7 @@ struct ContactBatch {
   std::vector<double> slot_reach_sq;      // (r_i + r_j)^2: touching when rsq < this
   std::vector<double> slot_guard_sq;      // guard_sq (r_i + r_j) (r_i + r_j)
   std::vector<double> slot_meff;          // 1 / (1/m_i + 1/m_j)
+  double guard_sq = 0;                    // (1 - guard.max_overlap)^2
   // inputs, one entry per touching pair, in neighbour-list order
   std::vector<std::int32_t> i, j, k;  // grain, partner, list slot
   std::vector<double> dx, dy, dz, rsq, meff;  // x_i - x_j at the nearest image
@@ -27,7 +28,8 @@ struct ContactBatch {
   // f is the force on i and t the torque vector (torque on i is -r_i t, on j
   // -r_j t); adding -r_i t is subtracting r_i t, bit for bit
   std::vector<double> fi8, fj8;
-  // per particle accumulator, eight doubles each: (force, torque, 0, 0)
+  // per particle accumulator, eight doubles each: (force, torque, 0, 0);
+  // zero between evaluations
   std::vector<double> force8;
 
   // Sizes the buffers and fills the slot tables after a list build.
@@ -47,9 +49,11 @@ std::size_t select_contacts(const NeighbourList& list, PeriodicBox box, const Pa
 // baseline x86-64, chosen at run time: all give the same bits (IEEE
 // operations lane by lane, no FMA), so results do not depend on the host.
 // Particle velocities are read through the pair indices; the updated springs
-// are written back to their list slots.
+// are written back to their list slots. too_close is set when a contact is
+// closer than the guard (the AVX-512 path checks it here, the portable one
+// in select_contacts).
 void evaluate_contacts(const ContactParams& law, double dt, std::size_t n, ContactBatch& b, const Particles& p,
-                       double* shear_x, double* shear_y, double* shear_z);
+                       double* shear_x, double* shear_y, double* shear_z, bool& too_close);
 
 // Sets p's forces and torques to the sums of the contacts [0, n), row by row
 // in list order: fx[q] is 0 minus the contributions of earlier rows (q as

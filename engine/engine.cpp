@@ -149,12 +149,16 @@ bool Engine::needs_rebuild() const {
   const double limit = 0.25 * skin_ * skin_;  // (skin/2)^2
   const double dX = plate_.X - build_X_, dZ = plate_.Z - build_Z_;
   if (dX * dX + dZ * dZ > limit) return true;
-  double worst = 0;
+  // max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither); GCC
+  // vectorises this select, not a max or an or of bools
+  const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
+  const double *bx = build_x_.data(), *by = build_y_.data(), *bz = build_z_.data();
+  double far = 0;
   for (int i = 0; i < p_.n_grains; ++i) {
-    const double dx = p_.x[i] - build_x_[i], dy = p_.y[i] - build_y_[i], dz = p_.z[i] - build_z_[i];
-    worst = std::max(worst, dx * dx + dy * dy + dz * dz);
+    const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
+    far = dx * dx + dy * dy + dz * dz > limit ? 1.0 : far;
   }
-  return worst > limit;
+  return far != 0;
 }
 
 void Engine::rebuild() {
@@ -177,8 +181,8 @@ void Engine::compute_forces() {
   double* sz = list_.shear_z().data();
   bool too_close = false;
   const std::size_t n = select_contacts(list_, box_, p_, batch_, sx, sy, sz, too_close);
+  evaluate_contacts(law_, dt_, n, batch_, p_, sx, sy, sz, too_close);
   overlap_flag_ = too_close;
-  evaluate_contacts(law_, dt_, n, batch_, p_, sx, sy, sz);
   accumulate_contacts(n, batch_, p_);
 }
 
