@@ -20,6 +20,7 @@ void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double
   for (auto* v : {&dx, &dy, &dz, &rsq, &meff, &sx, &sy, &sz}) v->resize(cap);
   for (auto* v : {&fi8, &fj8}) v->resize(8 * cap);
   force8.resize(8 * static_cast<std::size_t>(p.total()));
+  pos4.resize(4 * static_cast<std::size_t>(p.total()));
   slot_i.resize(np);
   slot_reach_sq.resize(np);
   slot_guard_sq.resize(np);
@@ -137,6 +138,13 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
   const double* y = p.y.data();
   const double* z = p.z.data();
   const int n_all = p.total();
+  double* pos4 = b.pos4.data();
+  for (int q = 0; q < n_all; ++q) {  // positions as rows (x, y, z, 0)
+    pos4[4 * q] = x[q];
+    pos4[4 * q + 1] = y[q];
+    pos4[4 * q + 2] = z[q];
+    pos4[4 * q + 3] = 0.0;
+  }
   std::int32_t *bi = b.i.data(), *bj = b.j.data(), *bk = b.k.data();
   double *bdx = b.dx.data(), *bdy = b.dy.data(), *bdz = b.dz.data();
   double *brsq = b.rsq.data(), *bmeff = b.meff.data();
@@ -151,14 +159,29 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
     const __m256i vi = _mm256_maskz_loadu_epi32(live, own + s);
     const __m256i vj = _mm256_maskz_loadu_epi32(live, partner + s);
     const RowWindow w = row_window(vi, own[s], own[std::min(s + 7, np - 1)], n_all);
-    const __m512d dx = image(_mm512_sub_pd(row_load(x, w, vi, live),
-                                           _mm512_mask_i32gather_pd(zero, live, vj, x, 8)),
-                             lx, hx, nhx);
-    const __m512d dy = image(_mm512_sub_pd(row_load(y, w, vi, live),
-                                           _mm512_mask_i32gather_pd(zero, live, vj, y, 8)),
-                             ly, hy, nhy);
-    const __m512d dz = _mm512_sub_pd(row_load(z, w, vi, live),
-                                     _mm512_mask_i32gather_pd(zero, live, vj, z, 8));
+    __m512d xj, yj, zj;
+    if (live == 0xFF) {
+      // the partners' (x, y, z, 0) rows, eight loads and a transpose (cheaper than three gathers)
+#define both(a)                                                                                            \
+  _mm512_insertf64x4(                                                                                      \
+      _mm512_castpd256_pd512(_mm256_loadu_pd(pos4 + 4 * static_cast<std::size_t>(partner[s + (a)]))),     \
+      _mm256_loadu_pd(pos4 + 4 * static_cast<std::size_t>(partner[s + (a) + 4])), 1)
+      const __m512d a0 = both(0), a1 = both(1), a2 = both(2), a3 = both(3);
+#undef both
+      const __m512d t0 = _mm512_unpacklo_pd(a0, a1), t1 = _mm512_unpackhi_pd(a0, a1);
+      const __m512d t2 = _mm512_unpacklo_pd(a2, a3), t3 = _mm512_unpackhi_pd(a2, a3);
+      const __m512i lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+      xj = _mm512_permutex2var_pd(t0, lo, t2);
+      yj = _mm512_permutex2var_pd(t1, lo, t3);
+      zj = _mm512_permutex2var_pd(t0, hi, t2);
+    } else {
+      xj = _mm512_mask_i32gather_pd(zero, live, vj, x, 8);
+      yj = _mm512_mask_i32gather_pd(zero, live, vj, y, 8);
+      zj = _mm512_mask_i32gather_pd(zero, live, vj, z, 8);
+    }
+    const __m512d dx = image(_mm512_sub_pd(row_load(x, w, vi, live), xj), lx, hx, nhx);
+    const __m512d dy = image(_mm512_sub_pd(row_load(y, w, vi, live), yj), ly, hy, nhy);
+    const __m512d dz = _mm512_sub_pd(row_load(z, w, vi, live), zj);
     const __m512d rsq =
         _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
     const __mmask8 touching = _mm512_mask_cmp_pd_mask(live, rsq, _mm512_maskz_loadu_pd(live, reach + s), _CMP_NGE_UQ);
@@ -314,6 +337,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
   alignas(64) double scratch[8];
   alignas(64) double new_sx[8], new_sy[8], new_sz[8];
   __m512d acc = _mm512_setzero_pd();
+  int prev_i = -1;  // the row of the previous entry
   const __m512d guard = _mm512_set1_pd(b.guard_sq);
   __mmask8 close = 0;
   const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
@@ -435,13 +459,21 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
       shear_x[k] = new_sx[q];  // the spring back to its list slot
       shear_y[k] = new_sy[q];
       shear_z[k] = new_sz[q];
-      const bool first = e == 0 || bi[e - 1] != i;
-      const bool last = e + 1 == n || bi[e + 1] != i;
-      acc = _mm512_add_pd(_mm512_maskz_mov_pd(first ? __mmask8(0) : __mmask8(0xFF), acc), oi[q]);
+      // Flags as arithmetic, not branches (rows end unpredictably): keep the
+      // running sum within a row; store it at the row's last entry (bi has
+      // room past n, and an entry past n is never this row's).
+      const __mmask8 keep = static_cast<__mmask8>(-static_cast<int>(i == prev_i));
+      prev_i = i;
+      const int next_i = bi[e + 1];
+      const std::uintptr_t last =
+          -static_cast<std::uintptr_t>((e + 1 == n) | (next_i != i));  // all ones at the row's last entry
+      acc = _mm512_add_pd(_mm512_maskz_mov_pd(keep, acc), oi[q]);
       double* fj = F + 8 * static_cast<std::size_t>(j);
       _mm512_storeu_pd(fj, _mm512_sub_pd(_mm512_loadu_pd(fj), oj[q]));
       double* fi = F + 8 * static_cast<std::size_t>(i);
-      _mm512_storeu_pd(last ? fi : scratch, _mm512_add_pd(_mm512_loadu_pd(fi), acc));
+      double* dst = reinterpret_cast<double*>((reinterpret_cast<std::uintptr_t>(fi) & last) |
+                                              (reinterpret_cast<std::uintptr_t>(scratch) & ~last));
+      _mm512_storeu_pd(dst, _mm512_add_pd(_mm512_loadu_pd(fi), acc));
     }
   }
   return close != 0;
@@ -495,6 +527,34 @@ void accumulate_portable(std::size_t n, ContactBatch& b) {
   }
 }
 
+#ifdef SLIPFORK_X86_DISPATCH
+namespace {
+// The first 8 floor(n / 8) rows of F to the six arrays, zeroing the rows;
+// returns how many rows it did. Copies only: the same bits.
+__attribute__((target("avx512f,avx512vl,avx512dq"))) int rows_to_columns_avx512(int n, double* F, double* fx,
+                                                                                double* fy, double* fz, double* tx,
+                                                                                double* ty, double* tz) {
+  const __m512d zero = _mm512_setzero_pd();
+  int q = 0;
+  for (; q + 8 <= n; q += 8) {
+    __m512d r[8];
+    for (int a = 0; a < 8; ++a) {
+      r[a] = _mm512_loadu_pd(F + 8 * (q + a));
+      _mm512_storeu_pd(F + 8 * (q + a), zero);
+    }
+    transpose8(r);
+    _mm512_storeu_pd(fx + q, r[0]);
+    _mm512_storeu_pd(fy + q, r[1]);
+    _mm512_storeu_pd(fz + q, r[2]);
+    _mm512_storeu_pd(tx + q, r[3]);
+    _mm512_storeu_pd(ty + q, r[4]);
+    _mm512_storeu_pd(tz + q, r[5]);
+  }
+  return q;
+}
+}  // namespace
+#endif
+
 void accumulate_contacts(std::size_t n, ContactBatch& b, Particles& p) {
   // Row by row in list order, each component its own sum: the same sums as
   // a plain pair loop (partners first, in row order; the row's own sum last).
@@ -510,7 +570,11 @@ void accumulate_contacts(std::size_t n, ContactBatch& b, Particles& p) {
   double* __restrict tx = p.tx.data();
   double* __restrict ty = p.ty.data();
   double* __restrict tz = p.tz.data();
-  for (int q = 0; q < n_all; ++q) {
+  int q = 0;
+#ifdef SLIPFORK_X86_DISPATCH
+  if (use_avx512()) q = rows_to_columns_avx512(n_all, F, fx, fy, fz, tx, ty, tz);
+#endif
+  for (; q < n_all; ++q) {
     fx[q] = F[8 * q];
     fy[q] = F[8 * q + 1];
     fz[q] = F[8 * q + 2];

@@ -31,6 +31,7 @@ struct ContactBatch {
   // per particle accumulator, eight doubles each: (force, torque, 0, 0);
   // zero between evaluations
   std::vector<double> force8;
+  std::vector<double> pos4;  // scratch of the AVX-512 selection: positions as rows (x, y, z, 0)
 
   // Sizes the buffers and fills the slot tables after a list build.
   void prepare(const NeighbourList& list, const Particles& p, double guard_sq);
