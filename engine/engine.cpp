@@ -30,6 +30,33 @@ inline void wrap(double& x, std::int32_t& image, double l) {
 
 inline double wrapped(double x, double l) { return x - l * std::floor(x / l); }
 
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SLIPFORK_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define SLIPFORK_CLONES
+#endif
+
+// Whether some grain moved further than sqrt(limit) from where it was at the
+// build: max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither), and
+// GCC vectorises this select, not a max or an or of bools.
+SLIPFORK_CLONES bool moved_beyond(int n, const double* __restrict x, const double* __restrict y,
+                                  const double* __restrict z, const double* __restrict bx, const double* __restrict by,
+                                  const double* __restrict bz, double limit) {
+  double far = 0;
+  for (int i = 0; i < n; ++i) {
+    const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
+    far = dx * dx + dy * dy + dz * dz > limit ? 1.0 : far;
+  }
+  return far != 0;
+}
+
+// Whether every a[i] is at most 1e300 in magnitude (a NaN is not).
+SLIPFORK_CLONES bool all_bounded(int n, const double* __restrict a) {
+  double out = 0;
+  for (int i = 0; i < n; ++i) out = std::fabs(a[i]) <= 1e300 ? out : 1.0;
+  return out == 0;
+}
+
 }  // namespace
 
 void Particles::resize(int grains, int bottom, int top) {
@@ -149,16 +176,8 @@ bool Engine::needs_rebuild() const {
   const double limit = 0.25 * skin_ * skin_;  // (skin/2)^2
   const double dX = plate_.X - build_X_, dZ = plate_.Z - build_Z_;
   if (dX * dX + dZ * dZ > limit) return true;
-  // max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither); GCC
-  // vectorises this select, not a max or an or of bools
-  const double *x = p_.x.data(), *y = p_.y.data(), *z = p_.z.data();
-  const double *bx = build_x_.data(), *by = build_y_.data(), *bz = build_z_.data();
-  double far = 0;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
-    far = dx * dx + dy * dy + dz * dz > limit ? 1.0 : far;
-  }
-  return far != 0;
+  return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), build_x_.data(), build_y_.data(),
+                      build_z_.data(), limit);
 }
 
 void Engine::rebuild() {
@@ -317,8 +336,17 @@ void Engine::step() {
 
 void Engine::check_guard() const {
   // One cheap sum per step; only a non-finite sum pays for the search.
-  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ;
+  // Cheaper still, first: when every value is at most 1e300 in magnitude,
+  // the sum of these 9 n + 4 values is finite for certain (n < 10^6).
   const int ng = p_.n_grains;
+  if (!overlap_flag_ && ng < 1000000 && all_bounded(ng, p_.x.data()) && all_bounded(ng, p_.y.data()) &&
+      all_bounded(ng, p_.z.data()) && all_bounded(ng, p_.vx.data()) && all_bounded(ng, p_.vy.data()) &&
+      all_bounded(ng, p_.vz.data()) && all_bounded(ng, p_.wx.data()) && all_bounded(ng, p_.wy.data()) &&
+      all_bounded(ng, p_.wz.data())) {
+    const double plate[] = {plate_.X, plate_.Z, plate_.VX, plate_.VZ};
+    if (all_bounded(4, plate)) return;
+  }
+  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ;
   for (int i = 0; i < ng; ++i) sum += p_.x[i] + p_.vx[i] + p_.vz[i] + p_.wx[i] + p_.y[i] + p_.z[i] + p_.vy[i] + p_.wy[i] + p_.wz[i];
   if (!std::isfinite(sum)) {
     const std::pair<const char*, const std::vector<double>*> fields[] = {
