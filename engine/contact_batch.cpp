@@ -453,20 +453,24 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
     // its last; other entries store into a scratch row, so no branch and no
     // store that a later load of F[i] must wait for.
     const std::size_t count = std::min<std::size_t>(8, n - m);
+    // Row flags for the block, as masks, not branches (rows end
+    // unpredictably): same_row, entry q in the row of entry q - 1 (the
+    // previous block's last entry for q = 0); row_end, entry q is its row's
+    // last (bi has room past n, and an entry at n ends every row).
+    const __m256i prev = _mm256_alignr_epi32(vi, _mm256_set1_epi32(prev_i), 7);
+    const unsigned same_row = _mm256_cmpeq_epi32_mask(vi, prev);
+    const unsigned row_end = _mm256_cmpneq_epi32_mask(vi, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(bi + m + 1))) |
+                             (n - m <= 8 ? 1u << (n - m - 1) : 0u);
+    prev_i = bi[m + count - 1];
     for (std::size_t q = 0; q < count; ++q) {
       const std::size_t e = m + q;
       const int i = bi[e], j = bj[e], k = bk[e];
       shear_x[k] = new_sx[q];  // the spring back to its list slot
       shear_y[k] = new_sy[q];
       shear_z[k] = new_sz[q];
-      // Flags as arithmetic, not branches (rows end unpredictably): keep the
-      // running sum within a row; store it at the row's last entry (bi has
-      // room past n, and an entry past n is never this row's).
-      const __mmask8 keep = static_cast<__mmask8>(-static_cast<int>(i == prev_i));
-      prev_i = i;
-      const int next_i = bi[e + 1];
-      const std::uintptr_t last =
-          -static_cast<std::uintptr_t>((e + 1 == n) | (next_i != i));  // all ones at the row's last entry
+      // keep the running sum within a row; store it at the row's last entry
+      const __mmask8 keep = static_cast<__mmask8>(-static_cast<int>((same_row >> q) & 1u));
+      const std::uintptr_t last = -static_cast<std::uintptr_t>((row_end >> q) & 1u);  // all ones at the row's end
       acc = _mm512_add_pd(_mm512_maskz_mov_pd(keep, acc), oi[q]);
       double* fj = F + 8 * static_cast<std::size_t>(j);
       _mm512_storeu_pd(fj, _mm512_sub_pd(_mm512_loadu_pd(fj), oj[q]));
