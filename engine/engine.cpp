@@ -30,6 +30,33 @@ inline void wrap(double& x, std::int32_t& image, double l) {
 
 inline double wrapped(double x, double l) { return x - l * std::floor(x / l); }
 
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SLIPFORK_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define SLIPFORK_CLONES
+#endif
+
+// Whether some grain moved further than sqrt(limit) from where it was at the
+// build: max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither), and
+// GCC vectorises this select, not a max or an or of bools.
+SLIPFORK_CLONES bool moved_beyond(int n, const double* __restrict x, const double* __restrict y,
+                                  const double* __restrict z, const double* __restrict bx, const double* __restrict by,
+                                  const double* __restrict bz, double limit) {
+  double far = 0;
+  for (int i = 0; i < n; ++i) {
+    const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
+    far = dx * dx + dy * dy + dz * dz > limit ? 1.0 : far;
+  }
+  return far != 0;
+}
+
+// Whether every a[i] is at most 1e300 in magnitude (a NaN is not).
+SLIPFORK_CLONES bool all_bounded(int n, const double* __restrict a) {
+  double out = 0;
+  for (int i = 0; i < n; ++i) out = std::fabs(a[i]) <= 1e300 ? out : 1.0;
+  return out == 0;
+}
+
 }  // namespace
 
 void Particles::resize(int grains, int bottom, int top) {
@@ -149,12 +176,8 @@ bool Engine::needs_rebuild() const {
   const double limit = 0.25 * skin_ * skin_;  // (skin/2)^2
   const double dX = plate_.X - build_X_, dZ = plate_.Z - build_Z_;
   if (dX * dX + dZ * dZ > limit) return true;
-  double worst = 0;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double dx = p_.x[i] - build_x_[i], dy = p_.y[i] - build_y_[i], dz = p_.z[i] - build_z_[i];
-    worst = std::max(worst, dx * dx + dy * dy + dz * dz);
-  }
-  return worst > limit;
+  return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), build_x_.data(), build_y_.data(),
+                      build_z_.data(), limit);
 }
 
 void Engine::rebuild() {
@@ -168,98 +191,18 @@ void Engine::rebuild() {
   build_X_ = plate_.X;
   build_Z_ = plate_.Z;
   list_.build(p_, box_, skin_);
-  batch_.reserve(list_.pairs());
+  batch_.prepare(list_, p_, overlap_guard_sq_);
 }
 
 void Engine::compute_forces() {
-  const int n_all = p_.total();
-  double* __restrict fx = p_.fx.data();
-  double* __restrict fy = p_.fy.data();
-  double* __restrict fz = p_.fz.data();
-  double* __restrict tx = p_.tx.data();
-  double* __restrict ty = p_.ty.data();
-  double* __restrict tz = p_.tz.data();
-  std::fill(fx, fx + n_all, 0.0);
-  std::fill(fy, fy + n_all, 0.0);
-  std::fill(fz, fz + n_all, 0.0);
-  std::fill(tx, tx + n_all, 0.0);
-  std::fill(ty, ty + n_all, 0.0);
-  std::fill(tz, tz + n_all, 0.0);
-  const double* x = p_.x.data();
-  const double* y = p_.y.data();
-  const double* z = p_.z.data();
-  const double* rad = p_.radius.data();
-  const std::int32_t* row = list_.row_start().data();
-  const std::int32_t* partner = list_.partner().data();
   double* sx = list_.shear_x().data();
   double* sy = list_.shear_y().data();
   double* sz = list_.shear_z().data();
-  // Gather: the touching pairs, in list order.
-  ContactBatch& b = batch_;
-  std::int32_t *bi = b.i.data(), *bj = b.j.data(), *bk = b.k.data();
-  double *bdx = b.dx.data(), *bdy = b.dy.data(), *bdz = b.dz.data(), *brsq = b.rsq.data();
   bool too_close = false;
-  std::size_t n = 0;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double ri = rad[i];
-    for (int k = row[i]; k < row[i + 1]; ++k) {
-      const int j = partner[k];
-      double dx, dy, dz;
-      const double rsq = box_.separation(x, y, z, i, j, dx, dy, dz);
-      const double radsum = ri + rad[j];
-      if (rsq >= radsum * radsum) {
-        sx[k] = sy[k] = sz[k] = 0.0;  // contact open: the spring is forgotten
-        continue;
-      }
-      too_close |= rsq < overlap_guard_sq_ * radsum * radsum;
-      bi[n] = i;
-      bj[n] = j;
-      bk[n] = k;
-      bdx[n] = dx;
-      bdy[n] = dy;
-      bdz[n] = dz;
-      brsq[n] = rsq;
-      ++n;
-    }
-  }
+  const std::size_t n = select_contacts(list_, box_, p_, batch_, sx, sy, sz, too_close);
+  evaluate_contacts(law_, dt_, n, batch_, p_, sx, sy, sz, too_close);
   overlap_flag_ = too_close;
-
-  evaluate_contacts(law_, dt_, n, b, p_, sx, sy, sz);
-
-  // Scatter, row by row in list order: the sums are those of a plain pair loop.
-  const double *bfx = b.fx.data(), *bfy = b.fy.data(), *bfz = b.fz.data();
-  const double *btx = b.tx.data(), *bty = b.ty.data(), *btz = b.tz.data();
-  const double *bsx = b.sx.data(), *bsy = b.sy.data(), *bsz = b.sz.data();
-  std::size_t m = 0;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double ri = rad[i];
-    double fxi = 0, fyi = 0, fzi = 0, txi = 0, tyi = 0, tzi = 0;
-    for (; m < n && bi[m] == i; ++m) {
-      const int j = bj[m], k = bk[m];
-      sx[k] = bsx[m];
-      sy[k] = bsy[m];
-      sz[k] = bsz[m];
-      fxi += bfx[m];
-      fyi += bfy[m];
-      fzi += bfz[m];
-      txi -= ri * btx[m];
-      tyi -= ri * bty[m];
-      tzi -= ri * btz[m];
-      fx[j] -= bfx[m];
-      fy[j] -= bfy[m];
-      fz[j] -= bfz[m];
-      const double rj = rad[j];
-      tx[j] -= rj * btx[m];
-      ty[j] -= rj * bty[m];
-      tz[j] -= rj * btz[m];
-    }
-    fx[i] += fxi;
-    fy[i] += fyi;
-    fz[i] += fzi;
-    tx[i] += txi;
-    ty[i] += tyi;
-    tz[i] += tzi;
-  }
+  accumulate_contacts(n, batch_, p_);
 }
 
 void Engine::sum_plate_forces() {
@@ -393,8 +336,17 @@ void Engine::step() {
 
 void Engine::check_guard() const {
   // One cheap sum per step; only a non-finite sum pays for the search.
-  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ;
+  // Cheaper still, first: when every value is at most 1e300 in magnitude,
+  // the sum of these 9 n + 4 values is finite for certain (n < 10^6).
   const int ng = p_.n_grains;
+  if (!overlap_flag_ && ng < 1000000 && all_bounded(ng, p_.x.data()) && all_bounded(ng, p_.y.data()) &&
+      all_bounded(ng, p_.z.data()) && all_bounded(ng, p_.vx.data()) && all_bounded(ng, p_.vy.data()) &&
+      all_bounded(ng, p_.vz.data()) && all_bounded(ng, p_.wx.data()) && all_bounded(ng, p_.wy.data()) &&
+      all_bounded(ng, p_.wz.data())) {
+    const double plate[] = {plate_.X, plate_.Z, plate_.VX, plate_.VZ};
+    if (all_bounded(4, plate)) return;
+  }
+  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ;
   for (int i = 0; i < ng; ++i) sum += p_.x[i] + p_.vx[i] + p_.vz[i] + p_.wx[i] + p_.y[i] + p_.z[i] + p_.vy[i] + p_.wy[i] + p_.wz[i];
   if (!std::isfinite(sum)) {
     const std::pair<const char*, const std::vector<double>*> fields[] = {
@@ -519,7 +471,7 @@ void Engine::restore(const DynamicState& s) {
   plate_.Z = s.build_Z;
   place_top_plate();
   list_.build(p_, box_, skin_);
-  batch_.reserve(list_.pairs());
+  batch_.prepare(list_, p_, overlap_guard_sq_);
   list_.set_history({s.contact_i, s.contact_j, s.contact_sx, s.contact_sy, s.contact_sz});
   build_x_ = s.build_x;
   build_y_ = s.build_y;
