@@ -81,7 +81,6 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
       const double reach_sq = radsum * radsum;
       const double guard = a.guard_sq * radsum * radsum;
       const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
-      const double damp_t = meff * law.gamma_t;  // the same in every lane: its division is done once
       const std::size_t pj = static_cast<std::size_t>(j) * L, pk = static_cast<std::size_t>(k) * L;
       const double* __restrict xi = x + pi;
       const double* __restrict xj = x + pj;
