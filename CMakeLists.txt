@@ -33,6 +33,7 @@ add_library(slipfork_core STATIC
   engine/contact_batch.cpp
   engine/engine.cpp
   engine/batched_engine.cpp
+  engine/isa.cpp
   engine/prepare.cpp
   engine/hdf5_util.cpp
   engine/snapshot.cpp

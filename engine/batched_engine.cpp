@@ -1,4 +1,5 @@
 #include "engine/batched_engine.hpp"
+#include "engine/isa.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,14 +9,10 @@ namespace slipfork {
 namespace {
 
 
-// Compiled for AVX-512, AVX2 and baseline x86-64, chosen at run time. Every
-// clone gives the same bits: IEEE operations lane by lane, no FMA (the build
-// turns contraction off), selects instead of branches.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SLIPFORK_LANE_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
-#else
-#define SLIPFORK_LANE_CLONES
-#endif
+// The kernels are compiled for AVX-512, AVX2 and baseline x86-64, chosen by
+// kernel_isa() (engine/isa.hpp). Every variant gives the same bits: IEEE
+// operations lane by lane, no FMA (the build turns contraction off), selects
+// instead of branches.
 
 // Everything the force kernel reads and writes, as plain pointers.
 struct ForceArgs {
@@ -217,26 +214,19 @@ __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a,
   for (int l = 0; l < L; ++l) a.per_lane[l] = lane[l];
 }
 
-// One clone set per width: the kernels inline into each, compiled for its ISA.
-SLIPFORK_LANE_CLONES void lane_forces_8(const ForceArgs& a) { lane_forces_of_width<8>(a); }
-SLIPFORK_LANE_CLONES void lane_forces_16(const ForceArgs& a) { lane_forces_of_width<16>(a); }
-SLIPFORK_LANE_CLONES void lane_kick_8(const KickArgs& a, bool first) { lane_kick_of_width<8>(a, first); }
-SLIPFORK_LANE_CLONES void lane_kick_16(const KickArgs& a, bool first) { lane_kick_of_width<16>(a, first); }
+// One set of variants per width: the kernels inline into each, compiled for its ISA.
+SLIPFORK_KERNEL_BODY void lane_forces_8_body(const ForceArgs& a) { lane_forces_of_width<8>(a); }
+SLIPFORK_KERNEL_BODY void lane_forces_16_body(const ForceArgs& a) { lane_forces_of_width<16>(a); }
+SLIPFORK_KERNEL_BODY void lane_kick_8_body(const KickArgs& a, bool first) { lane_kick_of_width<8>(a, first); }
+SLIPFORK_KERNEL_BODY void lane_kick_16_body(const KickArgs& a, bool first) { lane_kick_of_width<16>(a, first); }
+SLIPFORK_ISA_DISPATCH(void, lane_forces_8, (const ForceArgs& a), (a))
+SLIPFORK_ISA_DISPATCH(void, lane_forces_16, (const ForceArgs& a), (a))
+SLIPFORK_ISA_DISPATCH(void, lane_kick_8, (const KickArgs& a, bool first), (a, first))
+SLIPFORK_ISA_DISPATCH(void, lane_kick_16, (const KickArgs& a, bool first), (a, first))
 
 void lane_forces(const ForceArgs& a) { a.width == 8 ? lane_forces_8(a) : lane_forces_16(a); }
 void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, first) : lane_kick_16(a, first); }
 
-inline void wrap(double& x, std::int32_t& image, double l) {
-  if (x >= l) {
-    x -= l;
-    ++image;
-  } else if (x < 0) {
-    x += l;
-    --image;
-  }
-}
-
-inline double wrapped(double x, double l) { return x - l * std::floor(x / l); }
 
 }  // namespace
 
@@ -341,7 +331,7 @@ void BatchedEngine::place_top_plates() {
   for (int k = 0; k < nt_; ++k)
     for (int l = 0; l < width_; ++l) {
       const std::size_t u = at(first + k, l);
-      x_[u] = wrapped(offset_x_[k] + X_[l], box_.lx);
+      x_[u] = wrap_periodic(offset_x_[k] + X_[l], box_.lx);
       y_[u] = offset_y_[k];
       z_[u] = Z_[l];
       vx_[u] = VX_[l];
@@ -362,8 +352,8 @@ void BatchedEngine::mark_rebuilds() {
 void BatchedEngine::rebuild_lane(int l) {
   for (int i = 0; i < ng_; ++i) {
     const std::size_t u = at(i, l);
-    wrap(x_[u], image_x_[u], box_.lx);
-    wrap(y_[u], image_y_[u], box_.ly);
+    wrap_counting_image(x_[u], image_x_[u], box_.lx);
+    wrap_counting_image(y_[u], image_y_[u], box_.ly);
     build_x_[u] = x_[u];
     build_y_[u] = y_[u];
     build_z_[u] = z_[u];
@@ -388,7 +378,7 @@ void BatchedEngine::rebuild_shared_list() {
       hi = std::max(hi, d);
     }
     mid = b[0] + 0.5 * (lo + hi);
-    if (l > 0) mid = wrapped(mid, l);
+    if (l > 0) mid = wrap_periodic(mid, l);
     return 0.5 * (hi - lo);
   };
   for (int i = 0; i < ng_; ++i) {
@@ -403,7 +393,7 @@ void BatchedEngine::rebuild_shared_list() {
   spread_sq = std::max(spread_sq, hX * hX + hZ * hZ);
   for (int k = 0; k < nt_; ++k) {
     const int i = ng_ + nb_ + k;
-    reference_.x[i] = wrapped(offset_x_[k] + plate_X, box_.lx);
+    reference_.x[i] = wrap_periodic(offset_x_[k] + plate_X, box_.lx);
     reference_.y[i] = offset_y_[k];
     reference_.z[i] = plate_Z;
   }

@@ -1,4 +1,5 @@
 #include "engine/contact_batch.hpp"
+#include "engine/isa.hpp"
 
 #include <algorithm>
 #include <cstdlib>
@@ -210,13 +211,9 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
   return n;
 }
 
-// The AVX-512 kernels where the host has them; SLIPFORK_NO_AVX512 set in the
-// environment forces the portable ones (which give the same bits), for tests.
-bool use_avx512() {
-  static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
-                          __builtin_cpu_supports("avx512dq") && std::getenv("SLIPFORK_NO_AVX512") == nullptr;
-  return yes;
-}
+// The AVX-512 kernels where kernel_isa() says so; otherwise the portable
+// ones (which give the same bits), compiled for AVX2 or baseline x86-64.
+bool use_avx512() { return kernel_isa() == Isa::Avx512; }
 #endif
 
 }  // namespace
@@ -231,10 +228,8 @@ std::size_t select_contacts(const NeighbourList& list, PeriodicBox box, const Pa
 
 namespace {
 
-#ifdef SLIPFORK_X86_DISPATCH
-__attribute__((target_clones("avx2", "default")))
-#endif
-void evaluate_portable(const ContactParams& law_in, double dt, std::size_t n, ContactBatch& b, const Particles& p) {
+SLIPFORK_KERNEL_BODY void evaluate_portable_body(const ContactParams& law_in, double dt, std::size_t n, ContactBatch& b,
+                                                 const Particles& p) {
   const ContactParams law = law_in;  // a local copy: the stores below cannot alias it
   const std::int32_t* __restrict bi = b.i.data();
   const std::int32_t* __restrict bj = b.j.data();
@@ -281,6 +276,9 @@ void evaluate_portable(const ContactParams& law_in, double dt, std::size_t n, Co
     oi[6] = oi[7] = oj[6] = oj[7] = 0.0;
   }
 }
+SLIPFORK_ISA_DISPATCH(void, evaluate_portable,
+                      (const ContactParams& law, double dt, std::size_t n, ContactBatch& b, const Particles& p),
+                      (law, dt, n, b, p))
 
 #ifdef SLIPFORK_X86_DISPATCH
 #define SLIPFORK_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq"), always_inline)) inline
@@ -510,10 +508,7 @@ namespace {
 typedef double v8d __attribute__((vector_size(64), aligned(8)));
 }  // namespace
 
-#ifdef SLIPFORK_X86_DISPATCH
-__attribute__((target_clones("avx2", "default")))
-#endif
-void accumulate_portable(std::size_t n, ContactBatch& b) {
+SLIPFORK_KERNEL_BODY void accumulate_portable_body(std::size_t n, ContactBatch& b) {
   const std::int32_t* __restrict bi = b.i.data();
   const std::int32_t* __restrict bj = b.j.data();
   const v8d* fi8 = reinterpret_cast<const v8d*>(b.fi8.data());
@@ -530,6 +525,7 @@ void accumulate_portable(std::size_t n, ContactBatch& b) {
     F8[i] += acc;
   }
 }
+SLIPFORK_ISA_DISPATCH(void, accumulate_portable, (std::size_t n, ContactBatch& b), (n, b))
 
 #ifdef SLIPFORK_X86_DISPATCH
 namespace {

@@ -1,4 +1,5 @@
 #include "engine/engine.hpp"
+#include "engine/isa.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -16,32 +17,13 @@ double seconds_since(Clock::time_point& t) {
   return s;
 }
 
-// Wraps a coordinate into [0, l) and counts the image crossed. Grains move
-// far less than a box length between builds, so one correction suffices.
-inline void wrap(double& x, std::int32_t& image, double l) {
-  if (x >= l) {
-    x -= l;
-    ++image;
-  } else if (x < 0) {
-    x += l;
-    --image;
-  }
-}
-
-inline double wrapped(double x, double l) { return x - l * std::floor(x / l); }
-
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SLIPFORK_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
-#else
-#define SLIPFORK_CLONES
-#endif
 
 // Whether some grain moved further than sqrt(limit) from where it was at the
 // build: max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither), and
 // GCC vectorises this select, not a max or an or of bools.
-SLIPFORK_CLONES bool moved_beyond(int n, const double* __restrict x, const double* __restrict y,
-                                  const double* __restrict z, const double* __restrict bx, const double* __restrict by,
-                                  const double* __restrict bz, double limit) {
+SLIPFORK_KERNEL_BODY bool moved_beyond_body(int n, const double* __restrict x, const double* __restrict y,
+                                            const double* __restrict z, const double* __restrict bx,
+                                            const double* __restrict by, const double* __restrict bz, double limit) {
   double far = 0;
   for (int i = 0; i < n; ++i) {
     const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
@@ -49,13 +31,18 @@ SLIPFORK_CLONES bool moved_beyond(int n, const double* __restrict x, const doubl
   }
   return far != 0;
 }
+SLIPFORK_ISA_DISPATCH(bool, moved_beyond,
+                      (int n, const double* x, const double* y, const double* z, const double* bx, const double* by,
+                       const double* bz, double limit),
+                      (n, x, y, z, bx, by, bz, limit))
 
 // Whether every a[i] is at most 1e300 in magnitude (a NaN is not).
-SLIPFORK_CLONES bool all_bounded(int n, const double* __restrict a) {
+SLIPFORK_KERNEL_BODY bool all_bounded_body(int n, const double* __restrict a) {
   double out = 0;
   for (int i = 0; i < n; ++i) out = std::fabs(a[i]) <= 1e300 ? out : 1.0;
   return out == 0;
 }
+SLIPFORK_ISA_DISPATCH(bool, all_bounded, (int n, const double* a), (n, a))
 
 }  // namespace
 
@@ -164,7 +151,7 @@ void Engine::place_top_plate() {
   const int first = p_.first_top();
   for (int k = 0; k < p_.n_top; ++k) {
     const int i = first + k;
-    p_.x[i] = wrapped(plate_.offset_x[k] + plate_.X, box_.lx);
+    p_.x[i] = wrap_periodic(plate_.offset_x[k] + plate_.X, box_.lx);
     p_.y[i] = plate_.offset_y[k];
     p_.z[i] = plate_.Z;
     p_.vx[i] = plate_.VX;
@@ -182,8 +169,8 @@ bool Engine::needs_rebuild() const {
 
 void Engine::rebuild() {
   for (int i = 0; i < p_.n_grains; ++i) {
-    wrap(p_.x[i], p_.image_x[i], box_.lx);
-    wrap(p_.y[i], p_.image_y[i], box_.ly);
+    wrap_counting_image(p_.x[i], p_.image_x[i], box_.lx);
+    wrap_counting_image(p_.y[i], p_.image_y[i], box_.ly);
   }
   build_x_.assign(p_.x.begin(), p_.x.begin() + p_.n_grains);
   build_y_.assign(p_.y.begin(), p_.y.begin() + p_.n_grains);

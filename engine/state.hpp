@@ -1,6 +1,7 @@
 // The whole dynamical state, in structure-of-arrays form for the hot loops.
 #pragma once
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -14,6 +15,21 @@ inline double minimum_image(double d, double l, double half) {
   if (d < -half) return d + l;
   return d;
 }
+
+// Wraps a coordinate into [0, l) and counts the image crossed. Grains move
+// far less than a box length between builds, so one correction suffices.
+inline void wrap_counting_image(double& x, std::int32_t& image, double l) {
+  if (x >= l) {
+    x -= l;
+    ++image;
+  } else if (x < 0) {
+    x += l;
+    --image;
+  }
+}
+
+// x in [0, l), however far outside it was (the top plate's spheres).
+inline double wrap_periodic(double x, double l) { return x - l * std::floor(x / l); }
 
 // The periodic box in x and y; z is bounded by the plates.
 struct PeriodicBox {
