@@ -192,3 +192,27 @@ TEST_CASE("respond_all gives respond()'s responses bit for bit, batched or solo"
     }
   }
 }
+
+TEST_CASE("when a lane's guard fires, respond_all reports the solo engine's error word for word", "[batched]") {
+  ForkPoint fork = stick_fork().fork;
+  // A guard so tight that the stick phase's own overlaps cross it at once.
+  fork.config.guard.max_overlap = 1e-6;
+  std::vector<Perturbation> ps;
+  for (const double omega : {2.0, 3.0, 4.0, 5.0, 6.0, 7.0}) ps.push_back(pulse(PulseKind::PressurePlus, PulseShape::Train, 0.02, omega));
+  std::string solo_error, batched_error;
+  try {
+    ReferenceCache cache;
+    respond(fork, ps.front(), cache);
+  } catch (const SimulationError& e) {
+    solo_error = e.what();
+  }
+  try {
+    ReferenceCache cache;
+    respond_all(fork, ps, cache, ReplicaMode::Batched);  // 6 + the reference: one batch of 8
+  } catch (const SimulationError& e) {
+    batched_error = e.what();
+  }
+  REQUIRE(!solo_error.empty());
+  CHECK(solo_error.find("overlaps") != std::string::npos);
+  CHECK(batched_error == solo_error);
+}
