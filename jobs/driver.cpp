@@ -26,6 +26,12 @@ void print_stability(const Config& config) {
         << " (2 / omega_max for contact.kn = " << config.contact.kn << "): expected a smaller dt";
     throw InputError(msg.str());
   }
+  // bench/run_stress.sh: a packing is stiffer than one pair; from 0.6 of the
+  // pair limit the preparation stops settling and driven runs heat up
+  if (config.run.dt > 0.5 * s.dt_limit)
+    std::fprintf(stderr, "warning: run.dt = %g is above half the stability limit (%.4g): a packing misbehaves from "
+                         "about 0.6 of it; expected dt <= %.4g\n",
+                 config.run.dt, s.dt_limit, 0.5 * s.dt_limit);
 }
 
 std::string join(const std::vector<std::string>& items) {

@@ -2,6 +2,7 @@
 // or under mpirun) with a scratch directory as its working directory,
 // killing a whole MPI job with SIGKILL, and reading results back.
 #pragma once
+#include <catch2/catch.hpp>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -202,6 +203,21 @@ inline std::map<RowKey, ReplicaResult> rows_by_key(const ResultsContent& c, std:
     if (!out.emplace(key_of(r), r).second) ++dup;
   if (duplicates) *duplicates = dup;
   return out;
+}
+
+// Every row of `a` is in `b`, equal bit for bit, and the other way round.
+inline void check_same_rows(const ResultsContent& a, const ResultsContent& b) {
+  std::size_t dup_a = 0, dup_b = 0;
+  const auto ra = rows_by_key(a, &dup_a), rb = rows_by_key(b, &dup_b);
+  CHECK(dup_a == 0);
+  CHECK(dup_b == 0);
+  REQUIRE(ra.size() == rb.size());
+  std::size_t differ = 0;
+  for (const auto& [key, row] : ra) {
+    const auto it = rb.find(key);
+    if (it == rb.end() || !same_row(row, it->second)) ++differ;
+  }
+  CHECK(differ == 0);
 }
 
 inline std::vector<std::string> lines_of(const std::string& text) {

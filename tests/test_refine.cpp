@@ -79,19 +79,6 @@ std::map<std::string, std::pair<std::string, std::string>> advance_times(const s
   return out;
 }
 
-void check_same_rows(const ResultsContent& a, const ResultsContent& b) {
-  std::size_t dup_a = 0, dup_b = 0;
-  const auto ra = rows_by_key(a, &dup_a), rb = rows_by_key(b, &dup_b);
-  CHECK(dup_a == 0);
-  CHECK(dup_b == 0);
-  REQUIRE(ra.size() == rb.size());
-  std::size_t differ = 0;
-  for (const auto& [key, row] : ra) {
-    const auto it = rb.find(key);
-    if (it == rb.end() || !same_row(row, it->second)) ++differ;
-  }
-  CHECK(differ == 0);
-}
 
 std::set<std::int64_t> fork_steps_of(const ResultsContent& c, std::int64_t slip) {
   std::set<std::int64_t> s;

@@ -66,20 +66,6 @@ Finished complete_sweep(const JobSpec& job, int np, const std::string& name) {
   return f;
 }
 
-// Every row of `a` is in `b`, equal bit for bit, and the other way round.
-void check_same_rows(const ResultsContent& a, const ResultsContent& b) {
-  std::size_t dup_a = 0, dup_b = 0;
-  const auto ra = rows_by_key(a, &dup_a), rb = rows_by_key(b, &dup_b);
-  CHECK(dup_a == 0);
-  CHECK(dup_b == 0);
-  REQUIRE(ra.size() == rb.size());
-  std::size_t differ = 0;
-  for (const auto& [key, row] : ra) {
-    const auto it = rb.find(key);
-    if (it == rb.end() || !same_row(row, it->second)) ++differ;
-  }
-  CHECK(differ == 0);
-}
 
 // `slipfork status` against the file it describes.
 void check_status(const fs::path& dir, const ResultsContent& c, const SweepJob& job) {
