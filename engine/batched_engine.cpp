@@ -254,7 +254,9 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   bottom_height_ = prototype.bottom_height();
   plate_mass_ = plate.mass;
   step_ = prototype.step_count();
-  prototype_state_ = prototype.capture();
+  const DynamicState prototype_state = prototype.capture();
+  anchor0_ = prototype_state.anchor0;
+  rng_ = prototype_state.rng;
 
   radius_ = p.radius;
   inv_mass_ = p.inv_mass;
@@ -289,24 +291,24 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
     std::fill_n(image_x_.begin() + i * L, L, p.image_x[i]);
     std::fill_n(image_y_.begin() + i * L, L, p.image_y[i]);
   }
-  spread(prototype_state_.build_x, build_x_);
-  spread(prototype_state_.build_y, build_y_);
-  spread(prototype_state_.build_z, build_z_);
+  spread(prototype_state.build_x, build_x_);
+  spread(prototype_state.build_y, build_y_);
+  spread(prototype_state.build_z, build_z_);
   X_.assign(L, plate.X);
   Z_.assign(L, plate.Z);
   VX_.assign(L, plate.VX);
   VZ_.assign(L, plate.VZ);
   FX_.assign(L, plate.FX);
   FZ_.assign(L, plate.FZ);
-  build_X_.assign(L, prototype_state_.build_X);
-  build_Z_.assign(L, prototype_state_.build_Z);
+  build_X_.assign(L, prototype_state.build_X);
+  build_Z_.assign(L, prototype_state.build_Z);
   forcing_.assign(L, nullptr);
   overlap_flag_.assign(L, 0);
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
 
   // The prototype's list is every lane's list: they all start at its build.
-  NeighbourList& list = const_cast<NeighbourList&>(prototype.neighbours());
+  const NeighbourList& list = prototype.neighbours();
   row_start_ = list.row_start();
   partner_ = list.partner();
   spread(list.shear_x(), shear_x_);
@@ -547,7 +549,7 @@ DynamicState BatchedEngine::capture(int l) const {
   s.VZ = VZ_[l];
   s.FX = FX_[l];
   s.FZ = FZ_[l];
-  s.anchor0 = prototype_state_.anchor0;
+  s.anchor0 = anchor0_;
   lane(build_x_, s.build_x);
   lane(build_y_, s.build_y);
   lane(build_z_, s.build_z);
@@ -566,7 +568,7 @@ DynamicState BatchedEngine::capture(int l) const {
         s.contact_sz.push_back(shear_z_[u]);
       }
     }
-  s.rng = prototype_state_.rng;
+  s.rng = rng_;
   return s;
 }
 

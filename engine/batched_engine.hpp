@@ -17,6 +17,7 @@
 //  - a pair that does not touch in a lane adds nothing there: its terms are
 //    selected away, never added as +0.0 (which would turn a -0.0 into +0.0).
 #pragma once
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -76,7 +77,9 @@ class BatchedEngine {
   ContactParams law_;
   double dt_, skin_, kd_, load_force_, overlap_guard_sq_, anchor_, bottom_height_, plate_mass_;
   std::int64_t step_;
-  DynamicState prototype_state_;  // what capture() takes from the prototype (rng, anchor0)
+  // what capture() takes from the prototype unchanged
+  double anchor0_ = 0;
+  std::array<std::uint64_t, 4> rng_{};
 
   // per particle, shared by the lanes
   std::vector<double> radius_, inv_mass_, inv_inertia_, contact_inv_mass_, offset_x_, offset_y_;

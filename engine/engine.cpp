@@ -388,7 +388,7 @@ double Engine::total_energy() const {
   if (spring_on_) e += 0.5 * kd_ * (plate_.X - anchor()) * (plate_.X - anchor());
   const auto& row = list_.row_start();
   const auto& partner = list_.partner();
-  auto& list = const_cast<NeighbourList&>(list_);
+  const NeighbourList& list = list_;
   for (int i = 0; i < p_.n_grains; ++i)
     for (int k = row[i]; k < row[i + 1]; ++k) {
       const int j = partner[k];

@@ -23,6 +23,9 @@ class NeighbourList {
   std::vector<double>& shear_x() { return shear_x_; }
   std::vector<double>& shear_y() { return shear_y_; }
   std::vector<double>& shear_z() { return shear_z_; }
+  const std::vector<double>& shear_x() const { return shear_x_; }
+  const std::vector<double>& shear_y() const { return shear_y_; }
+  const std::vector<double>& shear_z() const { return shear_z_; }
   std::size_t pairs() const { return partner_.size(); }
   std::int64_t builds() const { return builds_; }
 
