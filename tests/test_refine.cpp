@@ -54,6 +54,17 @@ Run read_run(const fs::path& dir, const std::string& table_args = "") {
   return r;
 }
 
+// Resumes the sweep in `dir` with np ranks; its table, curves and rows must be `whole`'s.
+void check_resumed_equals(const fs::path& dir, int np, const Run& whole) {
+  const Outcome s = sweep_in(dir, np);
+  INFO(s.err);
+  REQUIRE(s.code == 0);
+  const Run resumed = read_run(dir);
+  CHECK(resumed.table == whole.table);
+  CHECK(resumed.curves == whole.curves);
+  check_same_rows(whole.content, resumed.content);
+}
+
 // A complete sweep in `dir` (made fresh) with np ranks (0: one process, no mpirun).
 Run sweep_fresh(const fs::path& dir, const JobSpec& job, int np) {
   fs::remove_all(dir);
@@ -173,13 +184,7 @@ TEST_CASE("a refined sweep resumed from any stored prefix, or killed and resumed
       const std::vector<ReplicaResult> prefix(rows.begin(), rows.begin() + static_cast<std::ptrdiff_t>(cut));
       write_results((dir / "results.h5").string(), false, whole.content.job_text, whole.content.job_origin, whole.content.dt,
                     whole.content.slips, prefix, {}, {});
-      const Outcome s = sweep_in(dir, cut % 2 == 0 ? 0 : 2);
-      INFO(s.err);
-      REQUIRE(s.code == 0);
-      const Run resumed = read_run(dir);
-      CHECK(resumed.table == whole.table);
-      CHECK(resumed.curves == whole.curves);
-      check_same_rows(whole.content, resumed.content);
+      check_resumed_equals(dir, cut % 2 == 0 ? 0 : 2, whole);
     }
   }
   {  // SIGKILL mid-sweep, resumed with another rank count
@@ -201,13 +206,7 @@ TEST_CASE("a refined sweep resumed from any stored prefix, or killed and resumed
       }
     }
     if (mid == 0) WARN("no kill landed in the bisection; resumed from wherever the last one did");
-    const Outcome s = sweep_in(dir, 0);
-    INFO(s.err);
-    REQUIRE(s.code == 0);
-    const Run resumed = read_run(dir);
-    CHECK(resumed.table == whole.table);
-    CHECK(resumed.curves == whole.curves);
-    check_same_rows(whole.content, resumed.content);
+    check_resumed_equals(dir, 0, whole);
   }
   fs::remove_all(base);
 }
