@@ -14,11 +14,14 @@
 
 namespace slipfork {
 
-void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double guard) {
+void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double guard, double near_margin) {
   const std::size_t np = list.pairs();
   const std::size_t cap = np + 8;  // the AVX-512 selection stores whole vectors past the last entry
   for (auto* v : {&i, &j, &k}) v->resize(cap);
   for (auto* v : {&dx, &dy, &dz, &rsq, &meff, &sx, &sy, &sz}) v->resize(cap);
+  for (auto* v : {&near_slot, &near_i, &near_j}) v->resize(cap);
+  for (auto* v : {&near_reach_sq, &near_guard_sq, &near_meff, &near_sx, &near_sy, &near_sz}) v->resize(cap);
+  near_n = 0;
   for (auto* v : {&fi8, &fj8}) v->resize(8 * cap);
   force8.resize(8 * static_cast<std::size_t>(p.total()));
   pos4.resize(4 * static_cast<std::size_t>(p.total()));
@@ -29,6 +32,7 @@ void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double
   // the row sums start from zero; accumulate_contacts leaves them zero again
   std::fill(force8.begin(), force8.end(), 0.0);
   slot_meff.resize(np);
+  slot_near_sq.resize(np);
   const auto& row = list.row_start();
   const auto& partner = list.partner();
   const double* rad = p.radius.data();
@@ -42,20 +46,69 @@ void ContactBatch::prepare(const NeighbourList& list, const Particles& p, double
       slot_reach_sq[s] = radsum * radsum;
       slot_guard_sq[s] = guard * radsum * radsum;
       slot_meff[s] = 1.0 / (cim[a] + cim[b]);
+      slot_near_sq[s] = (radsum + near_margin) * (radsum + near_margin);
     }
 }
 
+void ContactBatch::refresh_near(NeighbourList& list, PeriodicBox box, const Particles& p) {
+  const std::size_t np = list.pairs();
+  const std::int32_t* partner = list.partner().data();
+  double* lsx = list.shear_x().data();
+  double* lsy = list.shear_y().data();
+  double* lsz = list.shear_z().data();
+  std::size_t n = 0;
+  for (std::size_t s = 0; s < np; ++s) {
+    const int a = slot_i[s], b = partner[s];
+    double ddx, ddy, ddz;
+    const double r2 = box.separation(p.x.data(), p.y.data(), p.z.data(), a, b, ddx, ddy, ddz);
+    if (r2 < slot_near_sq[s]) {
+      near_slot[n] = static_cast<std::int32_t>(s);
+      near_i[n] = a;
+      near_j[n] = b;
+      near_reach_sq[n] = slot_reach_sq[s];
+      near_guard_sq[n] = slot_guard_sq[s];
+      near_meff[n] = slot_meff[s];
+      near_sx[n] = lsx[s];
+      near_sy[n] = lsy[s];
+      near_sz[n] = lsz[s];
+      ++n;
+    } else {
+      lsx[s] = lsy[s] = lsz[s] = 0.0;  // open now, as the selection would leave it
+    }
+  }
+  near_n = n;
+}
+
+void ContactBatch::store_near_springs(NeighbourList& list) const {
+  double* lsx = list.shear_x().data();
+  double* lsy = list.shear_y().data();
+  double* lsz = list.shear_z().data();
+  for (std::size_t e = 0; e < near_n; ++e) {
+    lsx[near_slot[e]] = near_sx[e];
+    lsy[near_slot[e]] = near_sy[e];
+    lsz[near_slot[e]] = near_sz[e];
+  }
+}
+
+PairTable ContactBatch::near_table() {
+  return {near_n,          near_i.data(),    near_j.data(),  near_reach_sq.data(), near_guard_sq.data(),
+          near_meff.data(), near_sx.data(), near_sy.data(), near_sz.data()};
+}
+
+
 namespace {
 
-std::size_t select_portable(const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b,
-                            double* __restrict shear_x, double* __restrict shear_y, double* __restrict shear_z,
+std::size_t select_portable(const PairTable& t, PeriodicBox box, const Particles& p, ContactBatch& b,
                             bool& too_close) {
-  const std::size_t np = list.pairs();
-  const std::int32_t* __restrict own = b.slot_i.data();
-  const std::int32_t* __restrict partner = list.partner().data();
-  const double* __restrict reach = b.slot_reach_sq.data();
-  const double* __restrict guard = b.slot_guard_sq.data();
-  const double* __restrict smeff = b.slot_meff.data();
+  const std::size_t np = t.n;
+  const std::int32_t* __restrict own = t.own;
+  const std::int32_t* __restrict partner = t.partner;
+  const double* __restrict reach = t.reach_sq;
+  const double* __restrict guard = t.guard_sq;
+  const double* __restrict smeff = t.meff;
+  double* __restrict shear_x = t.sx;
+  double* __restrict shear_y = t.sy;
+  double* __restrict shear_z = t.sz;
   const double* x = p.x.data();
   const double* y = p.y.data();
   const double* z = p.z.data();
@@ -127,14 +180,17 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d row_lo
 
 // The same selection eight slots at a time. Compress into a register and
 // store the whole vector (a compress straight to memory is slow on Zen 4).
-__attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(
-    const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b, double* __restrict shear_x,
-    double* __restrict shear_y, double* __restrict shear_z, bool& too_close) {
-  const std::size_t np = list.pairs();
-  const std::int32_t* own = b.slot_i.data();
-  const std::int32_t* partner = list.partner().data();
-  const double* reach = b.slot_reach_sq.data();
-  const double* smeff = b.slot_meff.data();
+__attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(const PairTable& t, PeriodicBox box,
+                                                                     const Particles& p, ContactBatch& b,
+                                                                     bool& too_close) {
+  const std::size_t np = t.n;
+  const std::int32_t* own = t.own;
+  const std::int32_t* partner = t.partner;
+  const double* reach = t.reach_sq;
+  const double* smeff = t.meff;
+  double* __restrict shear_x = t.sx;
+  double* __restrict shear_y = t.sy;
+  double* __restrict shear_z = t.sz;
   const double* x = p.x.data();
   const double* y = p.y.data();
   const double* z = p.z.data();
@@ -218,12 +274,12 @@ bool use_avx512() { return kernel_isa() == Isa::Avx512; }
 
 }  // namespace
 
-std::size_t select_contacts(const NeighbourList& list, PeriodicBox box, const Particles& p, ContactBatch& b,
-                            double* shear_x, double* shear_y, double* shear_z, bool& too_close) {
+std::size_t select_contacts(const PairTable& t, PeriodicBox box, const Particles& p, ContactBatch& b,
+                            bool& too_close) {
 #ifdef SLIPFORK_X86_DISPATCH
-  if (use_avx512()) return select_avx512(list, box, p, b, shear_x, shear_y, shear_z, too_close);
+  if (use_avx512()) return select_avx512(t, box, p, b, too_close);
 #endif
-  return select_portable(list, box, p, b, shear_x, shear_y, shear_z, too_close);
+  return select_portable(t, box, p, b, too_close);
 }
 
 namespace {

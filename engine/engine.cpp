@@ -101,6 +101,13 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
   box_ = {config.box.lx, config.box.ly};
   dt_ = config.run.dt;
   skin_ = config.neighbour.skin;
+  // Half the margin is the displacement that forces a refresh: small enough
+  // that few more than the touching pairs are near (1950 near for 2000
+  // touching of 5400 listed in the paper's scene, averaged over a run), large
+  // enough that a refresh (a pass over the whole list) is rare (every ~15
+  // steps there). Measured best among 0.03 to 0.25 of the skin.
+  near_margin_ = 0.05 * skin_;
+  near_limit_ = 0.25 * near_margin_ * near_margin_;
   kd_ = config.drive.kd;
   vd_ = config.drive.vd;
   load_force_ = config.load.p0 * box_.lx * box_.ly;
@@ -137,6 +144,9 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
   build_x_.assign(ng, 0.0);
   build_y_.assign(ng, 0.0);
   build_z_.assign(ng, 0.0);
+  near_x_.assign(ng, 0.0);
+  near_y_.assign(ng, 0.0);
+  near_z_.assign(ng, 0.0);
 }
 
 double Engine::anchor() const { return anchor0_ + vd_ * time(); }
@@ -168,6 +178,8 @@ bool Engine::needs_rebuild() const {
 }
 
 void Engine::rebuild() {
+  store_springs();  // the build carries the list's springs over
+  near_valid_ = false;
   for (int i = 0; i < p_.n_grains; ++i) {
     wrap_counting_image(p_.x[i], p_.image_x[i], box_.lx);
     wrap_counting_image(p_.y[i], p_.image_y[i], box_.ly);
@@ -178,16 +190,50 @@ void Engine::rebuild() {
   build_X_ = plate_.X;
   build_Z_ = plate_.Z;
   list_.build(p_, box_, skin_);
-  batch_.prepare(list_, p_, overlap_guard_sq_);
+  batch_.prepare(list_, p_, overlap_guard_sq_, near_margin_);
+}
+
+bool Engine::near_moved() const {
+  const double dX = plate_.X - near_X_, dZ = plate_.Z - near_Z_;
+  if (dX * dX + dZ * dZ > near_limit_) return true;
+  return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), near_x_.data(), near_y_.data(),
+                      near_z_.data(), near_limit_);
+}
+
+void Engine::refresh_near() {
+  store_springs();
+  batch_.refresh_near(list_, box_, p_);
+  const int ng = p_.n_grains;
+  std::copy_n(p_.x.begin(), ng, near_x_.begin());
+  std::copy_n(p_.y.begin(), ng, near_y_.begin());
+  std::copy_n(p_.z.begin(), ng, near_z_.begin());
+  near_X_ = plate_.X;
+  near_Z_ = plate_.Z;
+  near_valid_ = true;
+  springs_stored_ = true;
+  ++near_refreshes_;
+}
+
+void Engine::set_near_margin(double margin) {
+  near_margin_ = margin;
+  near_limit_ = 0.25 * margin * margin;
+  store_springs();
+  near_valid_ = false;
+  batch_.prepare(list_, p_, overlap_guard_sq_, near_margin_);  // the slot tables hold the margin
+}
+
+void Engine::store_springs() const {
+  if (near_valid_ && !springs_stored_) batch_.store_near_springs(list_);
+  springs_stored_ = true;
 }
 
 void Engine::compute_forces() {
-  double* sx = list_.shear_x().data();
-  double* sy = list_.shear_y().data();
-  double* sz = list_.shear_z().data();
+  if (!near_valid_ || near_moved()) refresh_near();
+  const PairTable near = batch_.near_table();
   bool too_close = false;
-  const std::size_t n = select_contacts(list_, box_, p_, batch_, sx, sy, sz, too_close);
-  evaluate_contacts(law_, dt_, n, batch_, p_, sx, sy, sz, too_close);
+  const std::size_t n = select_contacts(near, box_, p_, batch_, too_close);
+  evaluate_contacts(law_, dt_, n, batch_, p_, near.sx, near.sy, near.sz, too_close);
+  springs_stored_ = false;
   overlap_flag_ = too_close;
   accumulate_contacts(n, batch_, p_);
 }
@@ -386,6 +432,7 @@ double Engine::total_energy() const {
   double e = kinetic_energy() + 0.5 * plate_.mass * (plate_.VX * plate_.VX + plate_.VZ * plate_.VZ);
   e += load_force_ * plate_.Z;
   if (spring_on_) e += 0.5 * kd_ * (plate_.X - anchor()) * (plate_.X - anchor());
+  store_springs();
   const auto& row = list_.row_start();
   const auto& partner = list_.partner();
   const NeighbourList& list = list_;
@@ -437,6 +484,7 @@ DynamicState Engine::capture() const {
   s.build_z = build_z_;
   s.build_X = build_X_;
   s.build_Z = build_Z_;
+  store_springs();
   const auto h = list_.history();
   s.contact_i = h.i;
   s.contact_j = h.j;
@@ -457,8 +505,10 @@ void Engine::restore(const DynamicState& s) {
   plate_.X = s.build_X;
   plate_.Z = s.build_Z;
   place_top_plate();
+  near_valid_ = false;  // the snapshot's springs replace everything the near pairs held
+  springs_stored_ = true;
   list_.build(p_, box_, skin_);
-  batch_.prepare(list_, p_, overlap_guard_sq_);
+  batch_.prepare(list_, p_, overlap_guard_sq_, near_margin_);
   list_.set_history({s.contact_i, s.contact_j, s.contact_sx, s.contact_sy, s.contact_sz});
   build_x_ = s.build_x;
   build_y_ = s.build_y;

@@ -70,12 +70,22 @@ class Engine {
   const Particles& particles() const { return p_; }
   const TopPlate& plate() const { return plate_; }
   const SceneGeometry& geometry() const { return geometry_; }
-  const NeighbourList& neighbours() const { return list_; }
+  const NeighbourList& neighbours() const {
+    store_springs();
+    return list_;
+  }
   const Config& config() const { return config_; }
   // The contact law's parameters, as every step passes them (read-only).
   const ContactParams& contact_params() const { return law_; }
   Rng& rng() { return rng_; }
   const PhaseTimes& times() const { return times_; }
+  // The near pairs (ContactBatch): how often they were taken from the list,
+  // and how many there are now. set_near_margin replaces the default margin
+  // (0.05 skin); an infinite one makes every listed pair near, refreshed only
+  // at list builds, which is the plain selection over the whole list (tests).
+  std::int64_t near_refreshes() const { return near_refreshes_; }
+  std::size_t near_pairs() const { return batch_.near_n; }
+  void set_near_margin(double margin);
 
   DynamicState capture() const;
   // Snapshots are of driven trajectories, so the drive spring is attached.
@@ -97,6 +107,12 @@ class Engine {
   void sum_plate_forces();
   void apply_viscous_damping();
   void check_guard() const;
+  bool near_moved() const;
+  void refresh_near();
+  // Brings the list's springs up to date from the near pairs, which own them
+  // between refreshes (see ContactBatch); const because it changes no state
+  // a caller can see, only where the springs are kept.
+  void store_springs() const;
 
   Config config_;
   SceneGeometry geometry_;
@@ -105,7 +121,7 @@ class Engine {
   double dt_, skin_, kd_, vd_, load_force_, overlap_guard_sq_;
   Particles p_;
   TopPlate plate_;
-  NeighbourList list_;
+  mutable NeighbourList list_;  // mutable for store_springs
   Rng rng_;
   std::int64_t step_ = 0;
   double anchor0_ = 0;
@@ -118,6 +134,16 @@ class Engine {
   double build_X_ = 0, build_Z_ = 0;
   PhaseTimes times_;
   ContactBatch batch_;
+  // The near pairs' refresh: body positions then; valid until the next list
+  // build or restore. near_margin_ is the gap below which a listed pair is
+  // near, near_limit_ the squared displacement (half the margin) that makes
+  // them stale.
+  double near_margin_ = 0, near_limit_ = 0;
+  bool near_valid_ = false;
+  mutable bool springs_stored_ = true;
+  std::vector<double> near_x_, near_y_, near_z_;
+  double near_X_ = 0, near_Z_ = 0;
+  std::int64_t near_refreshes_ = 0;
 };
 
 // Contact time of two grains and the explicit stability limit of dt.

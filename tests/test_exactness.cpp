@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "engine/prepare.hpp"
 #include "engine/snapshot.hpp"
@@ -209,4 +210,33 @@ TEST_CASE("kill -9 at any moment leaves a readable file whose resume equals the 
   CHECK(report.empty());
   CHECK(a.series().X == b.series().X);
   fs::remove_all(dir);
+}
+
+TEST_CASE("selecting contacts among the near pairs gives the whole list's run bit for bit", "[exactness]") {
+  // Over a slip, so contacts open and close and the near pairs are taken
+  // from the list again many times between list builds. `whole` makes every
+  // listed pair near (the plain selection over the list); `unread` is never
+  // captured before the end, so the springs stay with its near pairs.
+  const Config config = small_scene();
+  Engine near = prepare(config);
+  Engine whole = near, unread = near;
+  whole.set_near_margin(std::numeric_limits<double>::infinity());
+  const std::int64_t end = near.step_count() + 3000;
+  bool slipped = false;
+  while (near.step_count() < end) {
+    near.run_steps(100);
+    whole.run_steps(100);
+    unread.run_steps(100);
+    slipped |= near.plate().VX > config.slips.threshold;
+    const std::string report = divergence(near.capture(), whole.capture());
+    INFO("step " << near.step_count() << ":\n" << report);
+    REQUIRE(report.empty());
+  }
+  INFO("near refreshes " << near.near_refreshes() << ", list builds " << near.neighbours().builds()
+                         << ", near pairs " << near.near_pairs() << " of " << near.neighbours().pairs());
+  CHECK(slipped);
+  CHECK(near.near_refreshes() > 10 * near.neighbours().builds());
+  CHECK(near.near_pairs() < near.neighbours().pairs());
+  CHECK(whole.near_pairs() == whole.neighbours().pairs());
+  CHECK(divergence(unread.capture(), whole.capture()).empty());
 }
