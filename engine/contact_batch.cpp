@@ -1,4 +1,5 @@
 #include "engine/contact_batch.hpp"
+#include "engine/contact_law_avx512.hpp"
 #include "engine/isa.hpp"
 
 #include <algorithm>
@@ -337,7 +338,6 @@ SLIPFORK_ISA_DISPATCH(void, evaluate_portable,
                       (law, dt, n, b, p))
 
 #ifdef SLIPFORK_X86_DISPATCH
-#define SLIPFORK_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq"), always_inline)) inline
 
 // Rows r[0..7] of an 8 x 8 block to its columns.
 SLIPFORK_AVX512 void transpose8(__m512d r[8]) {
@@ -394,10 +394,8 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
   int prev_i = -1;  // the row of the previous entry
   const __m512d guard = _mm512_set1_pd(b.guard_sq);
   __mmask8 close = 0;
-  const __m512d zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
-  const __m512d kn = _mm512_set1_pd(law.kn), kt = _mm512_set1_pd(law.kt), gn = _mm512_set1_pd(law.gamma_n);
-  const __m512d gt = _mm512_set1_pd(law.gamma_t), mu = _mm512_set1_pd(law.mu), vdt = _mm512_set1_pd(dt);
-  const __m512d sign = _mm512_set1_pd(-0.0);
+  const avx512::LawConstants constants = avx512::law_constants(law, dt);
+  const __m512d zero = constants.zero, sign = constants.sign;
   for (std::size_t m = 0; m < n; m += 8) {
     const __mmask8 live = n - m >= 8 ? __mmask8(0xFF) : __mmask8((1u << (n - m)) - 1);
     const __m256i vi = _mm256_maskz_loadu_epi32(live, bi + m);
@@ -420,73 +418,11 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
     const __m512d wi1 = rows(wx), wi2 = rows(wy), wi3 = rows(wz);
     const __m512d wj1 = gather(wx, vj), wj2 = gather(wy, vj), wj3 = gather(wz, vj);
 
-    const __m512d r = _mm512_sqrt_pd(rsq);
-    const __m512d rinv = _mm512_div_pd(one, r);
-    const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
-    const __m512d radsum = _mm512_add_pd(radi, radj);
+    const avx512::Law8 c = avx512::contact_law8(constants, delx, dely, delz, rsq, radi, radj, meff, vr1, vr2, vr3, wi1, wi2,
+                                                wi3, wj1, wj2, wj3, shear0, shear1, shear2);
     // the overlap guard, guard_sq radsum radsum as the portable selection has it
-    close |= _mm512_mask_cmp_pd_mask(live, rsq, _mm512_mul_pd(_mm512_mul_pd(guard, radsum), radsum), _CMP_LT_OQ);
-
-    const __m512d vnnr = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vr1, delx), _mm512_mul_pd(vr2, dely)),
-                                       _mm512_mul_pd(vr3, delz));
-    const __m512d vn1 = _mm512_mul_pd(_mm512_mul_pd(delx, vnnr), rsqinv);
-    const __m512d vn2 = _mm512_mul_pd(_mm512_mul_pd(dely, vnnr), rsqinv);
-    const __m512d vn3 = _mm512_mul_pd(_mm512_mul_pd(delz, vnnr), rsqinv);
-    const __m512d vt1 = _mm512_sub_pd(vr1, vn1);
-    const __m512d vt2 = _mm512_sub_pd(vr2, vn2);
-    const __m512d vt3 = _mm512_sub_pd(vr3, vn3);
-
-    const __m512d wr1 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi1), _mm512_mul_pd(radj, wj1)), rinv);
-    const __m512d wr2 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi2), _mm512_mul_pd(radj, wj2)), rinv);
-    const __m512d wr3 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi3), _mm512_mul_pd(radj, wj3)), rinv);
-
-    const __m512d damp = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(meff, gn), vnnr), rsqinv);
-    const __m512d ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, _mm512_sub_pd(radsum, r)), rinv), damp);
-
-    const __m512d vtr1 = _mm512_sub_pd(vt1, _mm512_sub_pd(_mm512_mul_pd(delz, wr2), _mm512_mul_pd(dely, wr3)));
-    const __m512d vtr2 = _mm512_sub_pd(vt2, _mm512_sub_pd(_mm512_mul_pd(delx, wr3), _mm512_mul_pd(delz, wr1)));
-    const __m512d vtr3 = _mm512_sub_pd(vt3, _mm512_sub_pd(_mm512_mul_pd(dely, wr1), _mm512_mul_pd(delx, wr2)));
-
-    shear0 = _mm512_add_pd(shear0, _mm512_mul_pd(vtr1, vdt));
-    shear1 = _mm512_add_pd(shear1, _mm512_mul_pd(vtr2, vdt));
-    shear2 = _mm512_add_pd(shear2, _mm512_mul_pd(vtr3, vdt));
-    const __m512d shrmag2 = _mm512_add_pd(
-        _mm512_add_pd(_mm512_mul_pd(shear0, shear0), _mm512_mul_pd(shear1, shear1)), _mm512_mul_pd(shear2, shear2));
-    const __m512d rsht = _mm512_mul_pd(
-        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(shear0, delx), _mm512_mul_pd(shear1, dely)),
-                      _mm512_mul_pd(shear2, delz)),
-        rsqinv);
-    shear0 = _mm512_sub_pd(shear0, _mm512_mul_pd(rsht, delx));
-    shear1 = _mm512_sub_pd(shear1, _mm512_mul_pd(rsht, dely));
-    shear2 = _mm512_sub_pd(shear2, _mm512_mul_pd(rsht, delz));
-
-    const __m512d damp_t = _mm512_mul_pd(meff, gt);
-    __m512d fs1 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear0), _mm512_mul_pd(damp_t, vtr1)), sign);
-    __m512d fs2 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear1), _mm512_mul_pd(damp_t, vtr2)), sign);
-    __m512d fs3 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear2), _mm512_mul_pd(damp_t, vtr3)), sign);
-    const __m512d fs_sq =
-        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(fs1, fs1), _mm512_mul_pd(fs2, fs2)), _mm512_mul_pd(fs3, fs3));
-    const __m512d fn = _mm512_mul_pd(mu, _mm512_abs_pd(_mm512_mul_pd(ccel, r)));
-    const __mmask8 capped = _mm512_cmp_pd_mask(fs_sq, _mm512_mul_pd(fn, fn), _CMP_GT_OQ);
-    const __mmask8 has_spring = _mm512_cmp_pd_mask(shrmag2, zero, _CMP_NEQ_UQ);
-    const __m512d ratio = _mm512_div_pd(fn, _mm512_sqrt_pd(fs_sq));
-    const __m512d c = _mm512_div_pd(damp_t, kt);
-    const __mmask8 rescale = capped & has_spring;
-    const __m512d scale = _mm512_maskz_mov_pd(has_spring, ratio);
-    const __m512d cv1 = _mm512_mul_pd(c, vtr1), cv2 = _mm512_mul_pd(c, vtr2), cv3 = _mm512_mul_pd(c, vtr3);
-    shear0 = _mm512_mask_mov_pd(shear0, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear0, cv1)), cv1));
-    shear1 = _mm512_mask_mov_pd(shear1, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear1, cv2)), cv2));
-    shear2 = _mm512_mask_mov_pd(shear2, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear2, cv3)), cv3));
-    fs1 = _mm512_mask_mul_pd(fs1, capped, fs1, scale);
-    fs2 = _mm512_mask_mul_pd(fs2, capped, fs2, scale);
-    fs3 = _mm512_mask_mul_pd(fs3, capped, fs3, scale);
-
-    const __m512d fx = _mm512_add_pd(_mm512_mul_pd(delx, ccel), fs1);
-    const __m512d fy = _mm512_add_pd(_mm512_mul_pd(dely, ccel), fs2);
-    const __m512d fz = _mm512_add_pd(_mm512_mul_pd(delz, ccel), fs3);
-    const __m512d tx = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(dely, fs3), _mm512_mul_pd(delz, fs2)));
-    const __m512d ty = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delz, fs1), _mm512_mul_pd(delx, fs3)));
-    const __m512d tz = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delx, fs2), _mm512_mul_pd(dely, fs1)));
+    close |= _mm512_mask_cmp_pd_mask(live, rsq, _mm512_mul_pd(_mm512_mul_pd(guard, c.radsum), c.radsum), _CMP_LT_OQ);
+    const __m512d fx = c.fx, fy = c.fy, fz = c.fz, tx = c.tx, ty = c.ty, tz = c.tz;
 
 #undef gather
 #undef rows

@@ -1,0 +1,113 @@
+// The contact law (evaluate_contact) on eight pairs or eight lanes at once in
+// AVX-512, operation for operation: the same IEEE operations in the same
+// order, so the same bits as the portable law. Shared by the solo engine's
+// kernel (eight pairs) and the batched engine's (one pair in eight lanes).
+#pragma once
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SLIPFORK_HAVE_AVX512_LAW 1
+#include <immintrin.h>
+
+#include "engine/contact_law.hpp"
+
+#define SLIPFORK_AVX512 __attribute__((target("avx512f,avx512vl,avx512dq"), always_inline)) inline
+
+namespace slipfork::avx512 {
+
+struct LawConstants {
+  __m512d kn, kt, gn, gt, mu, vdt, zero, one, sign;
+};
+SLIPFORK_AVX512 LawConstants law_constants(const ContactParams& law, double dt) {
+  return {_mm512_set1_pd(law.kn), _mm512_set1_pd(law.kt), _mm512_set1_pd(law.gamma_n), _mm512_set1_pd(law.gamma_t),
+          _mm512_set1_pd(law.mu), _mm512_set1_pd(dt),     _mm512_setzero_pd(),         _mm512_set1_pd(1.0),
+          _mm512_set1_pd(-0.0)};
+}
+
+// What evaluate_contact returns, and r_i + r_j (the guard's measure).
+struct Law8 {
+  __m512d radsum, fx, fy, fz, tx, ty, tz;
+};
+
+// del = x_i - x_j, vr = v_i - v_j; shear (in/out) the springs.
+SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, __m512d rsq,
+                                  __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2, __m512d vr3,
+                                  __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2, __m512d wj3,
+                                  __m512d& shear0, __m512d& shear1, __m512d& shear2) {
+  const __m512d kn = k.kn, kt = k.kt, gn = k.gn, gt = k.gt, mu = k.mu, vdt = k.vdt, zero = k.zero, one = k.one,
+                sign = k.sign;
+  const __m512d r = _mm512_sqrt_pd(rsq);
+  const __m512d rinv = _mm512_div_pd(one, r);
+  const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
+  const __m512d radsum = _mm512_add_pd(radi, radj);
+
+  const __m512d vnnr = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vr1, delx), _mm512_mul_pd(vr2, dely)),
+                                     _mm512_mul_pd(vr3, delz));
+  const __m512d vn1 = _mm512_mul_pd(_mm512_mul_pd(delx, vnnr), rsqinv);
+  const __m512d vn2 = _mm512_mul_pd(_mm512_mul_pd(dely, vnnr), rsqinv);
+  const __m512d vn3 = _mm512_mul_pd(_mm512_mul_pd(delz, vnnr), rsqinv);
+  const __m512d vt1 = _mm512_sub_pd(vr1, vn1);
+  const __m512d vt2 = _mm512_sub_pd(vr2, vn2);
+  const __m512d vt3 = _mm512_sub_pd(vr3, vn3);
+
+  const __m512d wr1 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi1), _mm512_mul_pd(radj, wj1)), rinv);
+  const __m512d wr2 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi2), _mm512_mul_pd(radj, wj2)), rinv);
+  const __m512d wr3 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi3), _mm512_mul_pd(radj, wj3)), rinv);
+
+  const __m512d damp = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(meff, gn), vnnr), rsqinv);
+  const __m512d ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, _mm512_sub_pd(radsum, r)), rinv), damp);
+
+  const __m512d vtr1 = _mm512_sub_pd(vt1, _mm512_sub_pd(_mm512_mul_pd(delz, wr2), _mm512_mul_pd(dely, wr3)));
+  const __m512d vtr2 = _mm512_sub_pd(vt2, _mm512_sub_pd(_mm512_mul_pd(delx, wr3), _mm512_mul_pd(delz, wr1)));
+  const __m512d vtr3 = _mm512_sub_pd(vt3, _mm512_sub_pd(_mm512_mul_pd(dely, wr1), _mm512_mul_pd(delx, wr2)));
+
+  shear0 = _mm512_add_pd(shear0, _mm512_mul_pd(vtr1, vdt));
+  shear1 = _mm512_add_pd(shear1, _mm512_mul_pd(vtr2, vdt));
+  shear2 = _mm512_add_pd(shear2, _mm512_mul_pd(vtr3, vdt));
+  const __m512d shrmag2 = _mm512_add_pd(
+      _mm512_add_pd(_mm512_mul_pd(shear0, shear0), _mm512_mul_pd(shear1, shear1)), _mm512_mul_pd(shear2, shear2));
+  const __m512d rsht = _mm512_mul_pd(
+      _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(shear0, delx), _mm512_mul_pd(shear1, dely)),
+                    _mm512_mul_pd(shear2, delz)),
+      rsqinv);
+  shear0 = _mm512_sub_pd(shear0, _mm512_mul_pd(rsht, delx));
+  shear1 = _mm512_sub_pd(shear1, _mm512_mul_pd(rsht, dely));
+  shear2 = _mm512_sub_pd(shear2, _mm512_mul_pd(rsht, delz));
+
+  const __m512d damp_t = _mm512_mul_pd(meff, gt);
+  __m512d fs1 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear0), _mm512_mul_pd(damp_t, vtr1)), sign);
+  __m512d fs2 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear1), _mm512_mul_pd(damp_t, vtr2)), sign);
+  __m512d fs3 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear2), _mm512_mul_pd(damp_t, vtr3)), sign);
+  const __m512d fs_sq =
+      _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(fs1, fs1), _mm512_mul_pd(fs2, fs2)), _mm512_mul_pd(fs3, fs3));
+  const __m512d fn = _mm512_mul_pd(mu, _mm512_abs_pd(_mm512_mul_pd(ccel, r)));
+  const __mmask8 capped = _mm512_cmp_pd_mask(fs_sq, _mm512_mul_pd(fn, fn), _CMP_GT_OQ);
+  const __mmask8 has_spring = _mm512_cmp_pd_mask(shrmag2, zero, _CMP_NEQ_UQ);
+  if (capped) {  // only capped lanes read what follows: skipping it changes no bit
+    const __m512d ratio = _mm512_div_pd(fn, _mm512_sqrt_pd(fs_sq));
+    const __m512d c = _mm512_div_pd(damp_t, kt);
+    const __mmask8 rescale = capped & has_spring;
+    const __m512d scale = _mm512_maskz_mov_pd(has_spring, ratio);
+    const __m512d cv1 = _mm512_mul_pd(c, vtr1), cv2 = _mm512_mul_pd(c, vtr2), cv3 = _mm512_mul_pd(c, vtr3);
+    shear0 =
+        _mm512_mask_mov_pd(shear0, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear0, cv1)), cv1));
+    shear1 =
+        _mm512_mask_mov_pd(shear1, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear1, cv2)), cv2));
+    shear2 =
+        _mm512_mask_mov_pd(shear2, rescale, _mm512_sub_pd(_mm512_mul_pd(ratio, _mm512_add_pd(shear2, cv3)), cv3));
+    fs1 = _mm512_mask_mul_pd(fs1, capped, fs1, scale);
+    fs2 = _mm512_mask_mul_pd(fs2, capped, fs2, scale);
+    fs3 = _mm512_mask_mul_pd(fs3, capped, fs3, scale);
+  }
+
+  Law8 out;
+  out.radsum = radsum;
+  out.fx = _mm512_add_pd(_mm512_mul_pd(delx, ccel), fs1);
+  out.fy = _mm512_add_pd(_mm512_mul_pd(dely, ccel), fs2);
+  out.fz = _mm512_add_pd(_mm512_mul_pd(delz, ccel), fs3);
+  out.tx = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(dely, fs3), _mm512_mul_pd(delz, fs2)));
+  out.ty = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delz, fs1), _mm512_mul_pd(delx, fs3)));
+  out.tz = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delx, fs2), _mm512_mul_pd(dely, fs1)));
+  return out;
+}
+
+}  // namespace slipfork::avx512
+#endif
