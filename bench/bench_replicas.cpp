@@ -484,8 +484,10 @@ int main(int argc, char** argv) {
         for (int l = 0; l < batch_lanes; ++l)
           equal = equal && slipfork::divergence(batch.capture(l), alone[static_cast<std::size_t>(l)]).empty();
         if (r == 0)
-          std::printf("batch_list_builds %lld listed_pairs %zu\n", static_cast<long long>(batch.list_builds()),
-                      batch.listed_pairs());
+          std::printf("batch_list_builds %lld listed_pairs %zu near_refreshes %lld near_pairs_at_end %zu of %lld steps\n",
+                      static_cast<long long>(batch.list_builds()), batch.listed_pairs(),
+                      static_cast<long long>(batch.near_refreshes()), batch.near_pairs(),
+                      static_cast<long long>(steps));
       }
       const double replica_steps = static_cast<double>(batch_lanes) * static_cast<double>(steps);
       std::printf("batch_lanes %d (the reference + %d P+ trains, omega %.6g .. %.6g, k = 1; padded to %d)\n", batch_lanes,

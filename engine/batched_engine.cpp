@@ -1,4 +1,5 @@
 #include "engine/batched_engine.hpp"
+#include "engine/contact_law_avx512.hpp"
 #include "engine/isa.hpp"
 
 #include <algorithm>
@@ -150,6 +151,7 @@ struct KickArgs {
   double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *fx, *fy, *fz, *tx, *ty, *tz;
   const double *build_x, *build_y, *build_z, *inv_mass, *inv_inertia;
   double* per_lane;  // out: largest squared displacement (first kick) or the guard's sum (second)
+  double* fastest;   // out (first kick): the grains' largest squared speed after it, per lane
   double dt;
 };
 
@@ -174,8 +176,8 @@ __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a,
   const double* __restrict bx = a.build_x;
   const double* __restrict by = a.build_y;
   const double* __restrict bz = a.build_z;
-  double lane[L];
-  for (int l = 0; l < L; ++l) lane[l] = 0.0;
+  double lane[L], fastest[L];
+  for (int l = 0; l < L; ++l) lane[l] = fastest[l] = 0.0;
   for (int i = 0; i < a.ng; ++i) {
     const double dtfm = hdt * a.inv_mass[i];
     const double dtir = hdt * a.inv_inertia[i];
@@ -196,6 +198,7 @@ __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a,
         fx[u] = fy[u] = fz[u] = tx[u] = ty[u] = tz[u] = 0.0;
         const double dx = x[u] - bx[u], dy = y[u] - by[u], dz = z[u] - bz[u];
         lane[l] = std::max(lane[l], dx * dx + dy * dy + dz * dz);
+        fastest[l] = std::max(fastest[l], vx[u] * vx[u] + vy[u] * vy[u] + vz[u] * vz[u]);
       }
     } else {
 #pragma GCC ivdep
@@ -212,7 +215,101 @@ __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a,
     }
   }
   for (int l = 0; l < L; ++l) a.per_lane[l] = lane[l];
+  if (first)
+    for (int l = 0; l < L; ++l) a.fastest[l] = fastest[l];
 }
+
+#ifdef SLIPFORK_HAVE_AVX512_LAW
+// lane_forces_of_width in AVX-512 intrinsics: eight lanes of one pair per
+// vector, the law shared with the solo engine (contact_law_avx512.hpp), and
+// per lane the same operations on the same values as the portable kernel.
+// A width of 16 runs as two independent halves of eight lanes.
+#define SLIPFORK_AVX512_FN __attribute__((target("avx512f,avx512vl,avx512dq")))
+SLIPFORK_AVX512 __m512d lane_image(__m512d d, __m512d l, __m512d half, __m512d nhalf) {
+  const __mmask8 above = _mm512_cmp_pd_mask(d, half, _CMP_GT_OQ);
+  const __mmask8 below = _mm512_cmp_pd_mask(d, nhalf, _CMP_LT_OQ);
+  return _mm512_mask_add_pd(_mm512_mask_sub_pd(d, above, d, l), below, d, l);
+}
+
+// p[l] -= v[l] in the lanes of `where`
+SLIPFORK_AVX512 void subtract_where(double* p, __mmask8 where, __m512d v) {
+  const __m512d old = _mm512_loadu_pd(p);
+  _mm512_storeu_pd(p, _mm512_mask_sub_pd(old, where, old, v));
+}
+// p[l] += v[l] in every lane
+SLIPFORK_AVX512 void add_to(double* p, __m512d v) { _mm512_storeu_pd(p, _mm512_add_pd(_mm512_loadu_pd(p), v)); }
+
+
+template <int L>
+SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
+  const avx512::LawConstants constants = avx512::law_constants(a.law, a.dt);
+  const __m512d zero = constants.zero;
+  const __m512d lx = _mm512_set1_pd(a.lx), hlx = _mm512_set1_pd(0.5 * a.lx), nhlx = _mm512_set1_pd(-(0.5 * a.lx));
+  const __m512d ly = _mm512_set1_pd(a.ly), hly = _mm512_set1_pd(0.5 * a.ly), nhly = _mm512_set1_pd(-(0.5 * a.ly));
+  for (int half = 0; half < L; half += 8) {
+    __mmask8 overlap = 0;
+    for (int i = 0; i < a.ng; ++i) {
+      const double ri = a.radius[i];
+      const __m512d radi = _mm512_set1_pd(ri);
+      const std::size_t pi = static_cast<std::size_t>(i) * L + half;
+      const __m512d xi = _mm512_loadu_pd(a.x + pi), yi = _mm512_loadu_pd(a.y + pi), zi = _mm512_loadu_pd(a.z + pi);
+      __m512d afx = zero, afy = zero, afz = zero, atx = zero, aty = zero, atz = zero;
+      for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
+        const int j = a.partner[k];
+        const double rj = a.radius[j];
+        const double radsum = ri + rj;
+        const std::size_t pj = static_cast<std::size_t>(j) * L + half, pk = static_cast<std::size_t>(k) * L + half;
+        const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_loadu_pd(a.x + pj)), lx, hlx, nhlx);
+        const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_loadu_pd(a.y + pj)), ly, hly, nhly);
+        const __m512d dz = _mm512_sub_pd(zi, _mm512_loadu_pd(a.z + pj));
+        const __m512d rsq =
+            _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
+        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(radsum * radsum), _CMP_NGE_UQ);
+        if (touch == 0) {  // open in every lane: the springs are forgotten
+          _mm512_storeu_pd(a.sx + pk, zero);
+          _mm512_storeu_pd(a.sy + pk, zero);
+          _mm512_storeu_pd(a.sz + pk, zero);
+          continue;
+        }
+        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq * radsum * radsum), _CMP_LT_OQ);
+        const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
+        __m512d s0 = _mm512_loadu_pd(a.sx + pk), s1 = _mm512_loadu_pd(a.sy + pk), s2 = _mm512_loadu_pd(a.sz + pk);
+        const __m512d radj = _mm512_set1_pd(rj);
+        const avx512::Law8 c = avx512::contact_law8(
+            constants, dx, dy, dz, rsq, radi, radj, _mm512_set1_pd(meff),
+            _mm512_sub_pd(_mm512_loadu_pd(a.vx + pi), _mm512_loadu_pd(a.vx + pj)),
+            _mm512_sub_pd(_mm512_loadu_pd(a.vy + pi), _mm512_loadu_pd(a.vy + pj)),
+            _mm512_sub_pd(_mm512_loadu_pd(a.vz + pi), _mm512_loadu_pd(a.vz + pj)), _mm512_loadu_pd(a.wx + pi),
+            _mm512_loadu_pd(a.wy + pi), _mm512_loadu_pd(a.wz + pi), _mm512_loadu_pd(a.wx + pj),
+            _mm512_loadu_pd(a.wy + pj), _mm512_loadu_pd(a.wz + pj), s0, s1, s2);
+        _mm512_storeu_pd(a.sx + pk, _mm512_maskz_mov_pd(touch, s0));
+        _mm512_storeu_pd(a.sy + pk, _mm512_maskz_mov_pd(touch, s1));
+        _mm512_storeu_pd(a.sz + pk, _mm512_maskz_mov_pd(touch, s2));
+        afx = _mm512_mask_add_pd(afx, touch, afx, c.fx);
+        afy = _mm512_mask_add_pd(afy, touch, afy, c.fy);
+        afz = _mm512_mask_add_pd(afz, touch, afz, c.fz);
+        atx = _mm512_mask_sub_pd(atx, touch, atx, _mm512_mul_pd(radi, c.tx));
+        aty = _mm512_mask_sub_pd(aty, touch, aty, _mm512_mul_pd(radi, c.ty));
+        atz = _mm512_mask_sub_pd(atz, touch, atz, _mm512_mul_pd(radi, c.tz));
+        // the partner's sums: f - c.f, t - r_j c.t where the pair touches
+        subtract_where(a.fx + pj, touch, c.fx);
+        subtract_where(a.fy + pj, touch, c.fy);
+        subtract_where(a.fz + pj, touch, c.fz);
+        subtract_where(a.tx + pj, touch, _mm512_mul_pd(radj, c.tx));
+        subtract_where(a.ty + pj, touch, _mm512_mul_pd(radj, c.ty));
+        subtract_where(a.tz + pj, touch, _mm512_mul_pd(radj, c.tz));
+      }
+      add_to(a.fx + pi, afx);
+      add_to(a.fy + pi, afy);
+      add_to(a.fz + pi, afz);
+      add_to(a.tx + pi, atx);
+      add_to(a.ty + pi, aty);
+      add_to(a.tz + pi, atz);
+    }
+    _mm512_mask_storeu_pd(a.overlap + half, overlap, _mm512_set1_pd(1.0));
+  }
+}
+#endif
 
 // One set of variants per width: the kernels inline into each, compiled for its ISA.
 SLIPFORK_KERNEL_BODY void lane_forces_8_body(const ForceArgs& a) { lane_forces_of_width<8>(a); }
@@ -224,7 +321,15 @@ SLIPFORK_ISA_DISPATCH(void, lane_forces_16, (const ForceArgs& a), (a))
 SLIPFORK_ISA_DISPATCH(void, lane_kick_8, (const KickArgs& a, bool first), (a, first))
 SLIPFORK_ISA_DISPATCH(void, lane_kick_16, (const KickArgs& a, bool first), (a, first))
 
-void lane_forces(const ForceArgs& a) { a.width == 8 ? lane_forces_8(a) : lane_forces_16(a); }
+void lane_forces(const ForceArgs& a) {
+#ifdef SLIPFORK_HAVE_AVX512_LAW
+  if (kernel_isa() == Isa::Avx512) {
+    a.width == 8 ? lane_forces_avx512<8>(a) : lane_forces_avx512<16>(a);
+    return;
+  }
+#endif
+  a.width == 8 ? lane_forces_8(a) : lane_forces_16(a);
+}
 void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, first) : lane_kick_16(a, first); }
 
 
@@ -306,6 +411,9 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   overlap_flag_.assign(L, 0);
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
+  fastest_.assign(L, 0.0);
+  travel_.assign(L, 0.0);
+  near_margin_ = kNearMarginPerSkin * skin_;
 
   // The prototype's list is every lane's list: they all start at its build.
   const NeighbourList& list = prototype.neighbours();
@@ -322,6 +430,7 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
     reference_.z[i] = p.z[i];
   }
   scratch_.assign(kScratchRows * L, 0.0);
+  refresh_near();
 }
 
 void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing) {
@@ -400,6 +509,7 @@ void BatchedEngine::rebuild_shared_list() {
     reference_.z[i] = plate_Z;
   }
   builder_.build(reference_, box_, skin_ + 2.0 * std::sqrt(spread_sq) + 1e-9);
+  store_near_springs();
 
   // Carry each lane's springs over to the new slots (both lists sorted by j).
   old_row_start_.swap(row_start_);
@@ -426,6 +536,58 @@ void BatchedEngine::rebuild_shared_list() {
     }
   }
   ++builds_;
+  refresh_near();
+}
+
+void BatchedEngine::store_near_springs() {
+  const std::size_t L = static_cast<std::size_t>(width_);
+  for (std::size_t e = 0; e < near_slot_.size(); ++e) {
+    const std::size_t k = static_cast<std::size_t>(near_slot_[e]);
+    std::copy_n(near_sx_.begin() + e * L, L, shear_x_.begin() + k * L);
+    std::copy_n(near_sy_.begin() + e * L, L, shear_y_.begin() + k * L);
+    std::copy_n(near_sz_.begin() + e * L, L, shear_z_.begin() + k * L);
+  }
+}
+
+void BatchedEngine::refresh_near() {
+  // The list's springs are current here (constructor, or after the build's carry-over).
+  const std::size_t L = static_cast<std::size_t>(width_);
+  near_row_start_.assign(1, 0);
+  near_partner_.clear();
+  near_slot_.clear();
+  near_sx_.clear();
+  near_sy_.clear();
+  near_sz_.clear();
+  const double hlx = 0.5 * box_.lx, hly = 0.5 * box_.ly;
+  for (int i = 0; i < ng_; ++i) {
+    for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
+      const int j = partner_[k];
+      const double near = radius_[i] + radius_[j] + near_margin_;
+      bool is_near = false;
+      for (std::size_t l = 0; l < L; ++l) {
+        const std::size_t u = at(i, static_cast<int>(l)), v = at(j, static_cast<int>(l));
+        const double dx = minimum_image(x_[u] - x_[v], box_.lx, hlx);
+        const double dy = minimum_image(y_[u] - y_[v], box_.ly, hly);
+        const double dz = z_[u] - z_[v];
+        is_near |= dx * dx + dy * dy + dz * dz < near * near;
+      }
+      const std::size_t pk = static_cast<std::size_t>(k) * L;
+      if (!is_near) {  // open in every lane now, as the force kernel would leave it
+        std::fill_n(shear_x_.begin() + pk, L, 0.0);
+        std::fill_n(shear_y_.begin() + pk, L, 0.0);
+        std::fill_n(shear_z_.begin() + pk, L, 0.0);
+        continue;
+      }
+      near_partner_.push_back(j);
+      near_slot_.push_back(k);
+      near_sx_.insert(near_sx_.end(), shear_x_.begin() + pk, shear_x_.begin() + pk + L);
+      near_sy_.insert(near_sy_.end(), shear_y_.begin() + pk, shear_y_.begin() + pk + L);
+      near_sz_.insert(near_sz_.end(), shear_z_.begin() + pk, shear_z_.begin() + pk + L);
+    }
+    near_row_start_.push_back(static_cast<std::int32_t>(near_partner_.size()));
+  }
+  std::fill(travel_.begin(), travel_.end(), 0.0);
+  ++near_refreshes_;
 }
 
 void BatchedEngine::compute_forces() {
@@ -433,10 +595,10 @@ void BatchedEngine::compute_forces() {
   const std::size_t grains = static_cast<std::size_t>(ng_) * width_;
   for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill(f->begin() + grains, f->end(), 0.0);
   std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
-  const ForceArgs args{ng_, width_, row_start_.data(), partner_.data(), x_.data(), y_.data(), z_.data(), vx_.data(),
+  const ForceArgs args{ng_, width_, near_row_start_.data(), near_partner_.data(), x_.data(), y_.data(), z_.data(), vx_.data(),
                        vy_.data(), vz_.data(), wx_.data(), wy_.data(), wz_.data(), radius_.data(),
                        contact_inv_mass_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
-                       shear_x_.data(), shear_y_.data(), shear_z_.data(), scratch_.data(), overlap_flag_.data(),
+                       near_sx_.data(), near_sy_.data(), near_sz_.data(), scratch_.data(), overlap_flag_.data(),
                        box_.lx, box_.ly, overlap_guard_sq_, dt_, law_};
   lane_forces(args);
 }
@@ -447,7 +609,7 @@ void BatchedEngine::step() {
                       vx_.data(),   vy_.data(),    vz_.data(),      wx_.data(),      wy_.data(),
                       wz_.data(),   fx_.data(),    fy_.data(),      fz_.data(),      tx_.data(),
                       ty_.data(),   tz_.data(),    build_x_.data(), build_y_.data(), build_z_.data(),
-                      inv_mass_.data(), inv_inertia_.data(), worst_.data(), dt};
+                      inv_mass_.data(), inv_inertia_.data(), worst_.data(), fastest_.data(), dt};
   lane_kick(kick, true);
   for (int l = 0; l < width_; ++l) {
     VX_[l] += hdt * FX_[l] / plate_mass_;
@@ -462,7 +624,20 @@ void BatchedEngine::step() {
   if (std::find(rebuilding_.begin(), rebuilding_.end(), 1) != rebuilding_.end()) {
     for (int l = 0; l < width_; ++l)
       if (rebuilding_[l]) rebuild_lane(l);
-    rebuild_shared_list();
+    rebuild_shared_list();  // refreshes the near pairs too
+  } else {
+    // Each body moved at most dt times its speed this step; the factor and
+    // the term added cover the rounding of the drift and of this bound.
+    bool stale = false;
+    for (int l = 0; l < width_; ++l) {
+      const double fastest = std::max(fastest_[l], VX_[l] * VX_[l] + VZ_[l] * VZ_[l]);
+      travel_[l] += dt * std::sqrt(fastest) * (1.0 + 1e-9) + 1e-12;
+      stale |= travel_[l] > 0.5 * near_margin_;
+    }
+    if (stale) {
+      store_near_springs();
+      refresh_near();
+    }
   }
 
   compute_forces();
@@ -557,15 +732,16 @@ DynamicState BatchedEngine::capture(int l) const {
   s.build_Z = build_Z_[l];
   // the springs that are not zero, keyed by (i, j) in list order: the solo
   // list's order too, since both are sorted and hold every touching pair
+  // (all among the near pairs, which hold the springs)
   for (int i = 0; i < ng_; ++i)
-    for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
-      const std::size_t u = static_cast<std::size_t>(k) * width_ + l;
-      if (shear_x_[u] != 0.0 || shear_y_[u] != 0.0 || shear_z_[u] != 0.0) {
+    for (int e = near_row_start_[i]; e < near_row_start_[i + 1]; ++e) {
+      const std::size_t u = static_cast<std::size_t>(e) * width_ + l;
+      if (near_sx_[u] != 0.0 || near_sy_[u] != 0.0 || near_sz_[u] != 0.0) {
         s.contact_i.push_back(i);
-        s.contact_j.push_back(partner_[k]);
-        s.contact_sx.push_back(shear_x_[u]);
-        s.contact_sy.push_back(shear_y_[u]);
-        s.contact_sz.push_back(shear_z_[u]);
+        s.contact_j.push_back(near_partner_[e]);
+        s.contact_sx.push_back(near_sx_[u]);
+        s.contact_sy.push_back(near_sy_[u]);
+        s.contact_sz.push_back(near_sz_[u]);
       }
     }
   s.rng = rng_;

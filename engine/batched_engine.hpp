@@ -61,11 +61,15 @@ class BatchedEngine {
   DynamicState capture(int lane) const;
   std::int64_t list_builds() const { return builds_; }
   std::size_t listed_pairs() const { return partner_.size(); }
+  std::int64_t near_refreshes() const { return near_refreshes_; }
+  std::size_t near_pairs() const { return static_cast<std::size_t>(near_row_start_.back()); }
 
  private:
   void mark_rebuilds();  // sets rebuilding_ per lane
   void rebuild_lane(int lane);
   void rebuild_shared_list();
+  void refresh_near();
+  void store_near_springs();
   void place_top_plates();
   void compute_forces();
   void check_guard();
@@ -101,6 +105,19 @@ class BatchedEngine {
   Particles reference_;       // lane 0's build positions, for the builder
   std::vector<double> scratch_;  // the force kernel's per-lane values of one pair
   std::int64_t builds_ = 0;
+
+  // The near pairs, as the solo engine's (ContactBatch): the listed pairs
+  // closer than r_i + r_j + margin in some lane at their refresh, row by row
+  // in list order, with their lanes' springs, which are theirs while they are
+  // current (every other listed pair is open in every lane, its springs
+  // zero). They are refreshed when the distance a body may have travelled
+  // since, bounded per lane by the sum over steps of the largest speed times
+  // dt, exceeds half the margin, and after every list build.
+  std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
+  std::vector<double> near_sx_, near_sy_, near_sz_;
+  std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound
+  double near_margin_ = 0;
+  std::int64_t near_refreshes_ = 0;
 };
 
 }  // namespace slipfork

@@ -6,6 +6,8 @@
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define SLIPFORK_HAVE_AVX512_LAW 1
 #include <immintrin.h>
+// GCC 12 warns about its own _mm512_undefined_pd inside the intrinsics
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 
 #include "engine/contact_law.hpp"
 

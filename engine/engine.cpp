@@ -106,7 +106,7 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
   // touching of 5400 listed in the paper's scene, averaged over a run), large
   // enough that a refresh (a pass over the whole list) is rare (every ~15
   // steps there). Measured best among 0.03 to 0.25 of the skin.
-  near_margin_ = 0.05 * skin_;
+  near_margin_ = kNearMarginPerSkin * skin_;
   near_limit_ = 0.25 * near_margin_ * near_margin_;
   kd_ = config.drive.kd;
   vd_ = config.drive.vd;

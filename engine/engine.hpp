@@ -24,6 +24,9 @@ struct PhaseTimes {
   double integration = 0, neighbours = 0, contacts = 0;
 };
 
+// The near pairs' margin (ContactBatch) per unit of the neighbour skin.
+inline constexpr double kNearMarginPerSkin = 0.05;
+
 class Engine {
  public:
   Engine(const Config& config, SceneGeometry geometry);

@@ -1,7 +1,8 @@
 // The batched replica engine: every lane equals the same replica run alone
 // (Engine) bit for bit, state and history, for every pulse kind and shape,
 // when a lane's contacts open and close, and when one lane alone triggers a
-// rebuild of the shared list; and respond_all gives respond()'s responses.
+// rebuild of the shared list (with the near pairs refreshed between
+// builds); and respond_all gives respond()'s responses.
 #include <catch2/catch.hpp>
 
 #include <set>
@@ -153,6 +154,12 @@ TEST_CASE("a lane whose contacts open and close, and a rebuild one lane alone tr
   std::size_t busiest = 0;
   for (const auto* run : {&reference, &lifted, &dragged}) busiest = std::max(busiest, run->rebuild_steps.size());
   CHECK(static_cast<std::size_t>(batch->list_builds()) >= busiest);
+  // and its near pairs were taken again between builds, fewer than it listed:
+  // the force kernel ran on a subset of the list that changed under it
+  INFO("near refreshes " << batch->near_refreshes() << ", near pairs " << batch->near_pairs() << " of "
+                         << batch->listed_pairs());
+  CHECK(batch->near_refreshes() > batch->list_builds() + 1);
+  CHECK(batch->near_pairs() < batch->listed_pairs());
   delete batch;
 }
 
