@@ -434,10 +434,11 @@ int main(int argc, char** argv) {
     // The reference and batch_lanes - 1 P+ trains (alpha --alpha) at
     // frequencies spaced evenly over [--batch-omega-min, --batch-omega-max]
     // (the demo's range: all at k = 1), from this fork over tau: alone, one
-    // Engine each (set-up, steps), and as lanes of one BatchedEngine (set-up,
-    // steps); interleaved, the fastest of --batch-repeat counts. Every lane's
-    // final state must equal its solo run's bit for bit. Then the per-lane
-    // rate at other lane counts (--batch-widths).
+    // Engine each (set-up, steps), and as respond_all runs them, lanes of
+    // BatchedEngines of batch_size() lanes (set-up, steps); interleaved, the
+    // fastest of --batch-repeat counts. Every lane's final state must equal
+    // its solo run's bit for bit. Then the per-lane rate of one BatchedEngine
+    // at other lane counts (--batch-widths).
     // Timed in CPU seconds of this thread: on a shared machine wall time
     // carries other work's noise, CPU time much less of it.
     {
@@ -467,6 +468,37 @@ int main(int argc, char** argv) {
         e.run_steps(steps);
         return e.capture();
       };
+      // The reference and ps as respond_all runs them: batches of
+      // batch_size() lanes, what remains alone; every lane's final state.
+      std::string batching;
+      long long near_refreshes = 0, near_pairs = 0, list_builds = 0;
+      auto run_as_respond_all = [&](const std::vector<slipfork::Perturbation>& ps) {
+        std::vector<const slipfork::Perturbation*> all{nullptr};
+        for (const auto& p : ps) all.push_back(&p);
+        std::vector<slipfork::DynamicState> out;
+        batching.clear();
+        for (std::size_t next = 0; next < all.size();) {
+          const int take = slipfork::batch_size(all.size() - next);
+          if (take == 0) {
+            batching += " " + std::to_string(all.size() - next) + " alone";
+            for (; next < all.size(); ++next) out.push_back(run_alone(all[next]));
+            break;
+          }
+          batching += " " + std::to_string(take);
+          const slipfork::Engine prototype = slipfork::replica_engine(fork, 1);
+          slipfork::BatchedEngine batch(prototype, take);
+          for (int l = 0; l < take; ++l)
+            if (all[next + l])
+              batch.set_plate_forcing(l, slipfork::pulse_forcing(fork, *all[next + l], batch.step_count(), batch.dt()));
+          batch.run_steps(steps);
+          for (int l = 0; l < take; ++l) out.push_back(batch.capture(l));
+          list_builds = batch.list_builds();
+          near_refreshes = batch.near_refreshes();
+          near_pairs = static_cast<long long>(batch.near_pairs());
+          next += take;
+        }
+        return out;
+      };
       const auto ps = lane_pulses(batch_lanes);
       for (const auto& p : ps)
         if (slipfork::step_divisor(p.omega, dt) != 1) throw slipfork::InputError("--batch-omega-max: every lane must have k = 1");
@@ -479,20 +511,16 @@ int main(int argc, char** argv) {
         for (const auto& p : ps) alone.push_back(run_alone(&p));
         t_solo = std::min(t_solo, (thread_cpu_seconds() - cpu_clock));
         cpu_clock = thread_cpu_seconds();
-        const slipfork::BatchedEngine batch = run_batched(ps);
+        const std::vector<slipfork::DynamicState> lanes = run_as_respond_all(ps);
         t_batch = std::min(t_batch, (thread_cpu_seconds() - cpu_clock));
         for (int l = 0; l < batch_lanes; ++l)
-          equal = equal && slipfork::divergence(batch.capture(l), alone[static_cast<std::size_t>(l)]).empty();
-        if (r == 0)
-          std::printf("batch_list_builds %lld listed_pairs %zu near_refreshes %lld near_pairs_at_end %zu of %lld steps\n",
-                      static_cast<long long>(batch.list_builds()), batch.listed_pairs(),
-                      static_cast<long long>(batch.near_refreshes()), batch.near_pairs(),
-                      static_cast<long long>(steps));
+          equal = equal && slipfork::divergence(lanes[static_cast<std::size_t>(l)], alone[static_cast<std::size_t>(l)]).empty();
       }
       const double replica_steps = static_cast<double>(batch_lanes) * static_cast<double>(steps);
-      std::printf("batch_lanes %d (the reference + %d P+ trains, omega %.6g .. %.6g, k = 1; padded to %d)\n", batch_lanes,
-                  batch_lanes - 1, batch_omega_min, batch_omega_max,
-                  slipfork::BatchedEngine::width_for(batch_lanes));
+      std::printf("batch_lanes %d (the reference + %d P+ trains, omega %.6g .. %.6g, k = 1; as respond_all runs them, batches of%s)\n",
+                  batch_lanes, batch_lanes - 1, batch_omega_min, batch_omega_max, batching.c_str());
+      std::printf("last_batch_list_builds %lld near_refreshes %lld near_pairs_at_end %lld of %lld steps\n", list_builds,
+                  near_refreshes, near_pairs, static_cast<long long>(steps));
       std::printf("solo_replica_steps_per_s %.1f\n", replica_steps / t_solo);
       std::printf("batched_replica_steps_per_s %.1f\n", replica_steps / t_batch);
       std::printf("# batch_width lanes replica_steps_per_s ratio_to_solo\n");

@@ -79,6 +79,14 @@ const ReplicaEnd& ReferenceCache::get(const ForkPoint& fork, std::int64_t k, dou
   return *find(fork, k, tau);
 }
 
+int batch_size(std::size_t pending) {
+  // Per lane, a batch of 8 costs ~10% less than one of 16 (half the lane
+  // arrays to keep in cache), and from 5 lanes on a padded batch of 8 costs
+  // less than its lanes alone (4: about the same); measured on the AMD EPYC
+  // with bench/run_bench_replicas.sh, its batch_width lines.
+  return pending >= 5 ? static_cast<int>(std::min<std::size_t>(pending, 8)) : 0;
+}
+
 namespace {
 
 void check_perturbation(const Perturbation& p) {
@@ -117,16 +125,6 @@ std::vector<ReplicaEnd> run_batch(const ForkPoint& fork, std::int64_t k, double 
     end.layers = layer_means(end.heights, end.x_unwrapped);
   }
   return ends;
-}
-
-// How many of `pending` lanes the next batch takes. A batch of 16 lanes
-// costs about what 8.5 solo replicas cost, one of 8 about 4.3 (the same per
-// lane on the AMD EPYC measured: bench/run_bench_replicas.sh, batch_width
-// lines), so: 16 from 13 lanes on, 8 from 5 on, and fewer alone.
-int batch_size(std::size_t pending) {
-  if (pending >= 13) return static_cast<int>(std::min<std::size_t>(pending, BatchedEngine::kMaxLanes));
-  if (pending >= 5) return static_cast<int>(std::min<std::size_t>(pending, 8));
-  return 0;
 }
 
 std::vector<Response> respond_batched(const ForkPoint& fork, const std::vector<Perturbation>& ps, ReferenceCache& cache) {

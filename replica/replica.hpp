@@ -72,11 +72,14 @@ enum class ReplicaMode { Batched, Solo };
 ReplicaMode parse_replica_mode(const std::string& name, const std::string& what);  // batched|solo
 // The response to each perturbation, in order, as respond() gives it one by
 // one. Batched: the reference (unless cached) and the perturbed replicas of
-// one k run as lanes of batches of 16 (from 13 on) or 8 (from 5 on; fewer
-// would cost more than alone), the rest alone; when a lane's guard fires,
-// every replica is rerun alone, so errors are the solo engine's.
+// one k run as lanes of batches of batch_size(), the rest alone; when a
+// lane's guard fires, every replica is rerun alone, so errors are the solo
+// engine's.
 std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& perturbations,
                                   ReferenceCache& cache, ReplicaMode mode = ReplicaMode::Batched);
+// How many of `pending` replicas of one k the next batch takes: 8 at most,
+// none (run them alone) below 5.
+int batch_size(std::size_t pending);
 
 // A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
 // steps over `window`. No layer profiles.

@@ -166,7 +166,7 @@ TEST_CASE("a lane whose contacts open and close, and a rebuild one lane alone tr
 TEST_CASE("respond_all gives respond()'s responses bit for bit, batched or solo", "[batched]") {
   const ForkPoint& fork = stick_fork().fork;
   // Mixed step divisors and an alpha = 0 entry. First list: 14 perturbed
-  // replicas + the reference at k = 1 (one batch of 16 lanes), 2 + the
+  // replicas + the reference at k = 1 (batches of 8 and 7 lanes), 2 + the
   // reference at k = 5 (alone). Second: 8 + the reference at k = 1 (a batch
   // of 8 and one replica alone).
   const std::vector<std::vector<double>> lists{{2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 9.0, 300.0}, {2.0, 3.0, 9.0, 300.0, 4.0}};
