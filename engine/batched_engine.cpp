@@ -26,6 +26,15 @@ struct ForceArgs {
   double* overlap;  // per lane: 1 when a touching pair came closer than the guard
   double lx, ly, guard_sq, dt;
   ContactParams law;
+  // The second half kick of the grains, which the AVX-512 kernel does row by
+  // row as each grain's forces become final (the solo loop's operations):
+  // the velocities it updates, and per lane the guard's finiteness sum out.
+  double *kick_vx, *kick_vy, *kick_vz, *kick_wx, *kick_wy, *kick_wz;
+  const double *inv_mass, *inv_inertia;
+  double* guard_sum;
+  // per near pair, as the portable kernel computes them: (r_i + r_j)^2,
+  // guard_sq (r_i + r_j)^2 and m_eff
+  const double *reach_sq, *guard_sq_of, *meff;
 };
 
 // Rows of the kernel's scratch: one pair's per-lane values.
@@ -236,8 +245,14 @@ SLIPFORK_AVX512 void subtract_where(double* p, __mmask8 where, __m512d v) {
   const __m512d old = _mm512_loadu_pd(p);
   _mm512_storeu_pd(p, _mm512_mask_sub_pd(old, where, old, v));
 }
-// p[l] += v[l] in every lane
-SLIPFORK_AVX512 void add_to(double* p, __m512d v) { _mm512_storeu_pd(p, _mm512_add_pd(_mm512_loadu_pd(p), v)); }
+// p[l] += v[l] in every lane; returns the sums
+SLIPFORK_AVX512 __m512d add_to(double* p, __m512d v) {
+  const __m512d sum = _mm512_add_pd(_mm512_loadu_pd(p), v);
+  _mm512_storeu_pd(p, sum);
+  return sum;
+}
+// v[l] += h[l] f[l]: a half kick; returns the new velocities
+SLIPFORK_AVX512 __m512d kick(double* v, __m512d h, __m512d f) { return add_to(v, _mm512_mul_pd(h, f)); }
 
 
 template <int L>
@@ -246,8 +261,10 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
   const __m512d zero = constants.zero;
   const __m512d lx = _mm512_set1_pd(a.lx), hlx = _mm512_set1_pd(0.5 * a.lx), nhlx = _mm512_set1_pd(-(0.5 * a.lx));
   const __m512d ly = _mm512_set1_pd(a.ly), hly = _mm512_set1_pd(0.5 * a.ly), nhly = _mm512_set1_pd(-(0.5 * a.ly));
+  const double hdt = 0.5 * a.dt;
   for (int half = 0; half < L; half += 8) {
     __mmask8 overlap = 0;
+    __m512d guard_sum = zero;
     for (int i = 0; i < a.ng; ++i) {
       const double ri = a.radius[i];
       const __m512d radi = _mm512_set1_pd(ri);
@@ -256,27 +273,24 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
       __m512d afx = zero, afy = zero, afz = zero, atx = zero, aty = zero, atz = zero;
       for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
         const int j = a.partner[k];
-        const double rj = a.radius[j];
-        const double radsum = ri + rj;
         const std::size_t pj = static_cast<std::size_t>(j) * L + half, pk = static_cast<std::size_t>(k) * L + half;
         const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_loadu_pd(a.x + pj)), lx, hlx, nhlx);
         const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_loadu_pd(a.y + pj)), ly, hly, nhly);
         const __m512d dz = _mm512_sub_pd(zi, _mm512_loadu_pd(a.z + pj));
         const __m512d rsq =
             _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(radsum * radsum), _CMP_NGE_UQ);
+        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(a.reach_sq[k]), _CMP_NGE_UQ);
         if (touch == 0) {  // open in every lane: the springs are forgotten
           _mm512_storeu_pd(a.sx + pk, zero);
           _mm512_storeu_pd(a.sy + pk, zero);
           _mm512_storeu_pd(a.sz + pk, zero);
           continue;
         }
-        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq * radsum * radsum), _CMP_LT_OQ);
-        const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
+        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq_of[k]), _CMP_LT_OQ);
         __m512d s0 = _mm512_loadu_pd(a.sx + pk), s1 = _mm512_loadu_pd(a.sy + pk), s2 = _mm512_loadu_pd(a.sz + pk);
-        const __m512d radj = _mm512_set1_pd(rj);
+        const __m512d radj = _mm512_set1_pd(a.radius[j]);
         const avx512::Law8 c = avx512::contact_law8(
-            constants, dx, dy, dz, rsq, radi, radj, _mm512_set1_pd(meff),
+            constants, dx, dy, dz, rsq, radi, radj, _mm512_set1_pd(a.meff[k]),
             _mm512_sub_pd(_mm512_loadu_pd(a.vx + pi), _mm512_loadu_pd(a.vx + pj)),
             _mm512_sub_pd(_mm512_loadu_pd(a.vy + pi), _mm512_loadu_pd(a.vy + pj)),
             _mm512_sub_pd(_mm512_loadu_pd(a.vz + pi), _mm512_loadu_pd(a.vz + pj)), _mm512_loadu_pd(a.wx + pi),
@@ -299,14 +313,22 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
         subtract_where(a.ty + pj, touch, _mm512_mul_pd(radj, c.ty));
         subtract_where(a.tz + pj, touch, _mm512_mul_pd(radj, c.tz));
       }
-      add_to(a.fx + pi, afx);
-      add_to(a.fy + pi, afy);
-      add_to(a.fz + pi, afz);
-      add_to(a.tx + pi, atx);
-      add_to(a.ty + pi, aty);
-      add_to(a.tz + pi, atz);
+      // Grain i's sums are final now: rows after i pair only grains above i.
+      // So its second half kick (lane_kick_of_width's) runs here, on lines
+      // still in cache, and nothing after this row reads grain i again.
+      const __m512d fx = add_to(a.fx + pi, afx), fy = add_to(a.fy + pi, afy), fz = add_to(a.fz + pi, afz);
+      const __m512d tx = add_to(a.tx + pi, atx), ty = add_to(a.ty + pi, aty), tz = add_to(a.tz + pi, atz);
+      const __m512d dtfm = _mm512_set1_pd(hdt * a.inv_mass[i]), dtir = _mm512_set1_pd(hdt * a.inv_inertia[i]);
+      const __m512d vx = kick(a.kick_vx + pi, dtfm, fx), vy = kick(a.kick_vy + pi, dtfm, fy);
+      const __m512d vz = kick(a.kick_vz + pi, dtfm, fz);
+      const __m512d wx = kick(a.kick_wx + pi, dtir, tx), wy = kick(a.kick_wy + pi, dtir, ty);
+      const __m512d wz = kick(a.kick_wz + pi, dtir, tz);
+      __m512d sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(xi, vx), vz), wx);
+      sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(sum, yi), zi), vy), wy), wz);
+      guard_sum = _mm512_add_pd(guard_sum, sum);
     }
     _mm512_mask_storeu_pd(a.overlap + half, overlap, _mm512_set1_pd(1.0));
+    _mm512_storeu_pd(a.guard_sum + half, guard_sum);
   }
 }
 #endif
@@ -321,14 +343,16 @@ SLIPFORK_ISA_DISPATCH(void, lane_forces_16, (const ForceArgs& a), (a))
 SLIPFORK_ISA_DISPATCH(void, lane_kick_8, (const KickArgs& a, bool first), (a, first))
 SLIPFORK_ISA_DISPATCH(void, lane_kick_16, (const KickArgs& a, bool first), (a, first))
 
-void lane_forces(const ForceArgs& a) {
+// Returns whether it did the grains' second half kick too.
+bool lane_forces(const ForceArgs& a) {
 #ifdef SLIPFORK_HAVE_AVX512_LAW
   if (kernel_isa() == Isa::Avx512) {
     a.width == 8 ? lane_forces_avx512<8>(a) : lane_forces_avx512<16>(a);
-    return;
+    return true;
   }
 #endif
   a.width == 8 ? lane_forces_8(a) : lane_forces_16(a);
+  return false;
 }
 void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, first) : lane_kick_16(a, first); }
 
@@ -555,6 +579,9 @@ void BatchedEngine::refresh_near() {
   near_row_start_.assign(1, 0);
   near_partner_.clear();
   near_slot_.clear();
+  near_reach_sq_.clear();
+  near_guard_sq_.clear();
+  near_meff_.clear();
   near_sx_.clear();
   near_sy_.clear();
   near_sz_.clear();
@@ -580,6 +607,10 @@ void BatchedEngine::refresh_near() {
       }
       near_partner_.push_back(j);
       near_slot_.push_back(k);
+      const double radsum = radius_[i] + radius_[j];
+      near_reach_sq_.push_back(radsum * radsum);
+      near_guard_sq_.push_back(overlap_guard_sq_ * radsum * radsum);
+      near_meff_.push_back(1.0 / (contact_inv_mass_[i] + contact_inv_mass_[j]));
       near_sx_.insert(near_sx_.end(), shear_x_.begin() + pk, shear_x_.begin() + pk + L);
       near_sy_.insert(near_sy_.end(), shear_y_.begin() + pk, shear_y_.begin() + pk + L);
       near_sz_.insert(near_sz_.end(), shear_z_.begin() + pk, shear_z_.begin() + pk + L);
@@ -590,7 +621,7 @@ void BatchedEngine::refresh_near() {
   ++near_refreshes_;
 }
 
-void BatchedEngine::compute_forces() {
+bool BatchedEngine::compute_forces() {
   // the grains' forces were cleared by the first kick; the plates' here
   const std::size_t grains = static_cast<std::size_t>(ng_) * width_;
   for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill(f->begin() + grains, f->end(), 0.0);
@@ -599,8 +630,10 @@ void BatchedEngine::compute_forces() {
                        vy_.data(), vz_.data(), wx_.data(), wy_.data(), wz_.data(), radius_.data(),
                        contact_inv_mass_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
                        near_sx_.data(), near_sy_.data(), near_sz_.data(), scratch_.data(), overlap_flag_.data(),
-                       box_.lx, box_.ly, overlap_guard_sq_, dt_, law_};
-  lane_forces(args);
+                       box_.lx, box_.ly, overlap_guard_sq_, dt_, law_, vx_.data(), vy_.data(), vz_.data(),
+                       wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), worst_.data(),
+                       near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data()};
+  return lane_forces(args);
 }
 
 void BatchedEngine::step() {
@@ -640,7 +673,7 @@ void BatchedEngine::step() {
     }
   }
 
-  compute_forces();
+  const bool kicked = compute_forces();
 
   const int first = ng_ + nb_;
   for (int l = 0; l < width_; ++l) {
@@ -658,7 +691,7 @@ void BatchedEngine::step() {
       FZ_[l] += extra_z;
     }
   }
-  lane_kick(kick, false);
+  if (!kicked) lane_kick(kick, false);
   for (int l = 0; l < width_; ++l) {
     VX_[l] += hdt * FX_[l] / plate_mass_;
     VZ_[l] += hdt * FZ_[l] / plate_mass_;

@@ -71,7 +71,7 @@ class BatchedEngine {
   void refresh_near();
   void store_near_springs();
   void place_top_plates();
-  void compute_forces();
+  bool compute_forces();  // whether it did the grains' second half kick too
   void check_guard();
   std::size_t at(int particle, int lane) const { return static_cast<std::size_t>(particle) * width_ + lane; }
 
@@ -115,6 +115,7 @@ class BatchedEngine {
   // dt, exceeds half the margin, and after every list build.
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
   std::vector<double> near_sx_, near_sy_, near_sz_;
+  std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_;  // the pair's constants
   std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound
   double near_margin_ = 0;
   std::int64_t near_refreshes_ = 0;
