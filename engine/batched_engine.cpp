@@ -35,6 +35,13 @@ struct ForceArgs {
   // per near pair, as the portable kernel computes them: (r_i + r_j)^2,
   // guard_sq (r_i + r_j)^2 and m_eff
   const double *reach_sq, *guard_sq_of, *meff;
+  // drift_next: the next step's first half kick and drift too, with its skin
+  // test and speed bound (lane_kick_of_width's first pass), right after the
+  // second kick, when the caller runs another step
+  bool drift_next;
+  double *drift_x, *drift_y, *drift_z;
+  const double *build_x, *build_y, *build_z;
+  double *displacement, *fastest;
 };
 
 // Rows of the kernel's scratch: one pair's per-lane values.
@@ -159,7 +166,8 @@ struct KickArgs {
   int ng, width;
   double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *fx, *fy, *fz, *tx, *ty, *tz;
   const double *build_x, *build_y, *build_z, *inv_mass, *inv_inertia;
-  double* per_lane;  // out: largest squared displacement (first kick) or the guard's sum (second)
+  double* displacement;  // out (first kick): largest squared displacement since the build, per lane
+  double* guard_sum;     // out (second kick): the guard's finiteness sum, per lane
   double* fastest;   // out (first kick): the grains' largest squared speed after it, per lane
   double dt;
 };
@@ -223,7 +231,7 @@ __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a,
       }
     }
   }
-  for (int l = 0; l < L; ++l) a.per_lane[l] = lane[l];
+  for (int l = 0; l < L; ++l) (first ? a.displacement : a.guard_sum)[l] = lane[l];
   if (first)
     for (int l = 0; l < L; ++l) a.fastest[l] = fastest[l];
 }
@@ -251,8 +259,10 @@ SLIPFORK_AVX512 __m512d add_to(double* p, __m512d v) {
   _mm512_storeu_pd(p, sum);
   return sum;
 }
-// v[l] += h[l] f[l]: a half kick; returns the new velocities
-SLIPFORK_AVX512 __m512d kick(double* v, __m512d h, __m512d f) { return add_to(v, _mm512_mul_pd(h, f)); }
+// v[l] + h[l] f[l]: a half kick of the velocities at v
+SLIPFORK_AVX512 __m512d half_kick(const double* v, __m512d h, __m512d f) {
+  return _mm512_add_pd(_mm512_loadu_pd(v), _mm512_mul_pd(h, f));
+}
 
 
 template <int L>
@@ -262,9 +272,10 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
   const __m512d lx = _mm512_set1_pd(a.lx), hlx = _mm512_set1_pd(0.5 * a.lx), nhlx = _mm512_set1_pd(-(0.5 * a.lx));
   const __m512d ly = _mm512_set1_pd(a.ly), hly = _mm512_set1_pd(0.5 * a.ly), nhly = _mm512_set1_pd(-(0.5 * a.ly));
   const double hdt = 0.5 * a.dt;
+  const __m512d dt = _mm512_set1_pd(a.dt);
   for (int half = 0; half < L; half += 8) {
     __mmask8 overlap = 0;
-    __m512d guard_sum = zero;
+    __m512d guard_sum = zero, displacement = zero, fastest = zero;
     for (int i = 0; i < a.ng; ++i) {
       const double ri = a.radius[i];
       const __m512d radi = _mm512_set1_pd(ri);
@@ -319,16 +330,42 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
       const __m512d fx = add_to(a.fx + pi, afx), fy = add_to(a.fy + pi, afy), fz = add_to(a.fz + pi, afz);
       const __m512d tx = add_to(a.tx + pi, atx), ty = add_to(a.ty + pi, aty), tz = add_to(a.tz + pi, atz);
       const __m512d dtfm = _mm512_set1_pd(hdt * a.inv_mass[i]), dtir = _mm512_set1_pd(hdt * a.inv_inertia[i]);
-      const __m512d vx = kick(a.kick_vx + pi, dtfm, fx), vy = kick(a.kick_vy + pi, dtfm, fy);
-      const __m512d vz = kick(a.kick_vz + pi, dtfm, fz);
-      const __m512d wx = kick(a.kick_wx + pi, dtir, tx), wy = kick(a.kick_wy + pi, dtir, ty);
-      const __m512d wz = kick(a.kick_wz + pi, dtir, tz);
-      __m512d sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(xi, vx), vz), wx);
-      sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(sum, yi), zi), vy), wy), wz);
+      __m512d v[6] = {half_kick(a.kick_vx + pi, dtfm, fx), half_kick(a.kick_vy + pi, dtfm, fy),
+                      half_kick(a.kick_vz + pi, dtfm, fz), half_kick(a.kick_wx + pi, dtir, tx),
+                      half_kick(a.kick_wy + pi, dtir, ty), half_kick(a.kick_wz + pi, dtir, tz)};
+      __m512d sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(xi, v[0]), v[2]), v[3]);
+      sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(sum, yi), zi), v[1]), v[4]), v[5]);
       guard_sum = _mm512_add_pd(guard_sum, sum);
+      if (a.drift_next) {
+        const __m512d f[6] = {fx, fy, fz, tx, ty, tz};
+        for (int c = 0; c < 6; ++c) v[c] = _mm512_add_pd(v[c], _mm512_mul_pd(c < 3 ? dtfm : dtir, f[c]));
+        const __m512d x = _mm512_add_pd(xi, _mm512_mul_pd(dt, v[0]));
+        const __m512d y = _mm512_add_pd(yi, _mm512_mul_pd(dt, v[1]));
+        const __m512d z = _mm512_add_pd(zi, _mm512_mul_pd(dt, v[2]));
+        _mm512_storeu_pd(a.drift_x + pi, x);
+        _mm512_storeu_pd(a.drift_y + pi, y);
+        _mm512_storeu_pd(a.drift_z + pi, z);
+        for (double* force : {a.fx, a.fy, a.fz, a.tx, a.ty, a.tz}) _mm512_storeu_pd(force + pi, zero);
+        const __m512d dx = _mm512_sub_pd(x, _mm512_loadu_pd(a.build_x + pi));
+        const __m512d dy = _mm512_sub_pd(y, _mm512_loadu_pd(a.build_y + pi));
+        const __m512d dz = _mm512_sub_pd(z, _mm512_loadu_pd(a.build_z + pi));
+        // std::max(m, d) is max_pd(d, m): m where d is NaN, as the loop has it
+        displacement = _mm512_max_pd(
+            _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz)),
+            displacement);
+        fastest = _mm512_max_pd(_mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(v[0], v[0]), _mm512_mul_pd(v[1], v[1])),
+                                              _mm512_mul_pd(v[2], v[2])),
+                                fastest);
+      }
+      double* const velocity[6] = {a.kick_vx, a.kick_vy, a.kick_vz, a.kick_wx, a.kick_wy, a.kick_wz};
+      for (int c = 0; c < 6; ++c) _mm512_storeu_pd(velocity[c] + pi, v[c]);
     }
     _mm512_mask_storeu_pd(a.overlap + half, overlap, _mm512_set1_pd(1.0));
     _mm512_storeu_pd(a.guard_sum + half, guard_sum);
+    if (a.drift_next) {
+      _mm512_storeu_pd(a.displacement + half, displacement);
+      _mm512_storeu_pd(a.fastest + half, fastest);
+    }
   }
 }
 #endif
@@ -343,7 +380,8 @@ SLIPFORK_ISA_DISPATCH(void, lane_forces_16, (const ForceArgs& a), (a))
 SLIPFORK_ISA_DISPATCH(void, lane_kick_8, (const KickArgs& a, bool first), (a, first))
 SLIPFORK_ISA_DISPATCH(void, lane_kick_16, (const KickArgs& a, bool first), (a, first))
 
-// Returns whether it did the grains' second half kick too.
+// Returns whether it did the grains' second half kick (and, if asked, the
+// next step's first) too: the AVX-512 kernel does, the portable one not.
 bool lane_forces(const ForceArgs& a) {
 #ifdef SLIPFORK_HAVE_AVX512_LAW
   if (kernel_isa() == Isa::Avx512) {
@@ -435,6 +473,7 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   overlap_flag_.assign(L, 0);
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
+  guard_sum_.assign(L, 0.0);
   fastest_.assign(L, 0.0);
   travel_.assign(L, 0.0);
   near_margin_ = kNearMarginPerSkin * skin_;
@@ -621,7 +660,7 @@ void BatchedEngine::refresh_near() {
   ++near_refreshes_;
 }
 
-bool BatchedEngine::compute_forces() {
+bool BatchedEngine::compute_forces(bool drift_next) {
   // the grains' forces were cleared by the first kick; the plates' here
   const std::size_t grains = static_cast<std::size_t>(ng_) * width_;
   for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill(f->begin() + grains, f->end(), 0.0);
@@ -631,19 +670,22 @@ bool BatchedEngine::compute_forces() {
                        contact_inv_mass_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
                        near_sx_.data(), near_sy_.data(), near_sz_.data(), scratch_.data(), overlap_flag_.data(),
                        box_.lx, box_.ly, overlap_guard_sq_, dt_, law_, vx_.data(), vy_.data(), vz_.data(),
-                       wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), worst_.data(),
-                       near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data()};
+                       wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), guard_sum_.data(),
+                       near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data(), drift_next, x_.data(),
+                       y_.data(), z_.data(), build_x_.data(), build_y_.data(), build_z_.data(), worst_.data(),
+                       fastest_.data()};
   return lane_forces(args);
 }
 
-void BatchedEngine::step() {
+void BatchedEngine::advance(bool another) {
   const double dt = dt_, hdt = 0.5 * dt_;
   const KickArgs kick{ng_,          width_,        x_.data(),       y_.data(),       z_.data(),
                       vx_.data(),   vy_.data(),    vz_.data(),      wx_.data(),      wy_.data(),
                       wz_.data(),   fx_.data(),    fy_.data(),      fz_.data(),      tx_.data(),
                       ty_.data(),   tz_.data(),    build_x_.data(), build_y_.data(), build_z_.data(),
-                      inv_mass_.data(), inv_inertia_.data(), worst_.data(), fastest_.data(), dt};
-  lane_kick(kick, true);
+                      inv_mass_.data(), inv_inertia_.data(), worst_.data(), guard_sum_.data(), fastest_.data(), dt};
+  if (!grains_drifted_) lane_kick(kick, true);
+  grains_drifted_ = false;
   for (int l = 0; l < width_; ++l) {
     VX_[l] += hdt * FX_[l] / plate_mass_;
     VZ_[l] += hdt * FZ_[l] / plate_mass_;
@@ -673,7 +715,7 @@ void BatchedEngine::step() {
     }
   }
 
-  const bool kicked = compute_forces();
+  const bool kicked = compute_forces(another);
 
   const int first = ng_ + nb_;
   for (int l = 0; l < width_; ++l) {
@@ -692,6 +734,7 @@ void BatchedEngine::step() {
     }
   }
   if (!kicked) lane_kick(kick, false);
+  grains_drifted_ = kicked && another;
   for (int l = 0; l < width_; ++l) {
     VX_[l] += hdt * FX_[l] / plate_mass_;
     VZ_[l] += hdt * FZ_[l] / plate_mass_;
@@ -700,10 +743,10 @@ void BatchedEngine::step() {
 }
 
 void BatchedEngine::check_guard() {
-  // The solo engine's finiteness test, per lane: worst_ holds the grains'
-  // sum from the second kick (only whether the sum is finite matters).
+  // The solo engine's finiteness test, per lane: guard_sum_ holds the
+  // grains' sum from the second kick (only whether the sum is finite matters).
   for (int l = 0; l < width_; ++l) {
-    const double sum = X_[l] + Z_[l] + VX_[l] + VZ_[l] + worst_[l];
+    const double sum = X_[l] + Z_[l] + VX_[l] + VZ_[l] + guard_sum_[l];
     if (!std::isfinite(sum) || overlap_flag_[l] != 0.0) {
       std::ostringstream msg;
       msg << "step " << step_ << ": lane " << l << " of a batch "

@@ -45,9 +45,13 @@ class BatchedEngine {
 
   // Advances every lane by one step; SimulationError when any lane's guard
   // fires (the caller reruns the lanes alone to learn which and why).
-  void step();
+  void step() { advance(false); }
+  // n steps; all but the last also do the next step's first half kick and
+  // drift of the grains in the force kernel's pass (the same operations), so
+  // the state is a whole step's only between calls. After a SimulationError
+  // the batch is only good for its message.
   void run_steps(std::int64_t n) {
-    for (std::int64_t k = 0; k < n; ++k) step();
+    for (std::int64_t k = 0; k < n; ++k) advance(k + 1 < n);
   }
 
   std::int64_t step_count() const { return step_; }
@@ -71,7 +75,12 @@ class BatchedEngine {
   void refresh_near();
   void store_near_springs();
   void place_top_plates();
-  bool compute_forces();  // whether it did the grains' second half kick too
+  // One step; `another`: one follows in this call, so the grains' next first
+  // half kick and drift may be done ahead (grains_drifted_ says it was).
+  void advance(bool another);
+  // Whether it did the grains' second half kick too (and then the next
+  // step's first with its drift, when drift_next).
+  bool compute_forces(bool drift_next);
   void check_guard();
   std::size_t at(int particle, int lane) const { return static_cast<std::size_t>(particle) * width_ + lane; }
 
@@ -96,7 +105,9 @@ class BatchedEngine {
   std::vector<Engine::PlateForcing> forcing_;
   std::vector<char> rebuilding_;
   std::vector<double> overlap_flag_;  // per lane, 1 when the guard's overlap was crossed
-  std::vector<double> worst_;  // per-lane scratch of the skin test and the guard
+  std::vector<double> worst_;      // per lane: the grains' largest squared displacement since the build
+  std::vector<double> guard_sum_;  // per lane: the finiteness sum of the second kick
+  bool grains_drifted_ = false;
 
   // the shared list and its per-lane springs (slot k, lane l at k * width + l)
   std::vector<std::int32_t> row_start_, partner_, old_row_start_, old_partner_;
