@@ -266,7 +266,10 @@ SLIPFORK_AVX512 __m512d half_kick(const double* v, __m512d h, __m512d f) {
 
 
 template <int L>
-SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& a) {
+SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
+  // A local copy: the stores through its pointers cannot alias it, so its
+  // fields need not be reloaded after each one.
+  const ForceArgs a = args;
   const avx512::LawConstants constants = avx512::law_constants(a.law, a.dt);
   const __m512d zero = constants.zero;
   const __m512d lx = _mm512_set1_pd(a.lx), hlx = _mm512_set1_pd(0.5 * a.lx), nhlx = _mm512_set1_pd(-(0.5 * a.lx));
@@ -433,7 +436,7 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   offset_y_ = plate.offset_y;
 
   const std::size_t L = static_cast<std::size_t>(width_);
-  auto spread = [L](const std::vector<double>& v, std::vector<double>& out) {
+  auto spread = [L](const std::vector<double>& v, auto& out) {
     out.resize(v.size() * L);
     for (std::size_t i = 0; i < v.size(); ++i) std::fill_n(out.begin() + i * L, L, v[i]);
   };
@@ -769,7 +772,7 @@ void BatchedEngine::grain_columns(int l, std::vector<double>& heights, std::vect
 DynamicState BatchedEngine::capture(int l) const {
   DynamicState s;
   s.step = step_;
-  auto lane = [&](const std::vector<double>& v, std::vector<double>& out) {
+  auto lane = [&](const LaneArray& v, std::vector<double>& out) {
     out.resize(ng_);
     for (int i = 0; i < ng_; ++i) out[i] = v[at(i, l)];
   };

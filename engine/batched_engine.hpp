@@ -19,12 +19,29 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <new>
 #include <vector>
 
 #include "engine/engine.hpp"
 #include "engine/neighbours.hpp"
 
 namespace slipfork {
+
+// Allocates on 64-byte boundaries, so that the eight lanes of one particle
+// (or pair) fill exactly one cache line.
+template <class T>
+struct CacheLineAllocator {
+  using value_type = T;
+  CacheLineAllocator() = default;
+  template <class U>
+  CacheLineAllocator(const CacheLineAllocator<U>&) {}
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
+  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t(64)); }
+  template <class U>
+  bool operator==(const CacheLineAllocator<U>&) const { return true; }
+};
+// Per particle (or pair) and lane: element i * lanes + l.
+using LaneArray = std::vector<double, CacheLineAllocator<double>>;
 
 class BatchedEngine {
  public:
@@ -97,9 +114,9 @@ class BatchedEngine {
   // per particle, shared by the lanes
   std::vector<double> radius_, inv_mass_, inv_inertia_, contact_inv_mass_, offset_x_, offset_y_;
   // per particle and lane
-  std::vector<double> x_, y_, z_, vx_, vy_, vz_, wx_, wy_, wz_, fx_, fy_, fz_, tx_, ty_, tz_;
+  LaneArray x_, y_, z_, vx_, vy_, vz_, wx_, wy_, wz_, fx_, fy_, fz_, tx_, ty_, tz_;
   std::vector<std::int32_t> image_x_, image_y_;
-  std::vector<double> build_x_, build_y_, build_z_;  // grains only
+  LaneArray build_x_, build_y_, build_z_;  // grains only
   // per lane
   std::vector<double> X_, Z_, VX_, VZ_, FX_, FZ_, build_X_, build_Z_;
   std::vector<Engine::PlateForcing> forcing_;
@@ -111,7 +128,7 @@ class BatchedEngine {
 
   // the shared list and its per-lane springs (slot k, lane l at k * width + l)
   std::vector<std::int32_t> row_start_, partner_, old_row_start_, old_partner_;
-  std::vector<double> shear_x_, shear_y_, shear_z_, old_sx_, old_sy_, old_sz_;
+  LaneArray shear_x_, shear_y_, shear_z_, old_sx_, old_sy_, old_sz_;
   NeighbourList builder_;     // builds the union from reference positions
   Particles reference_;       // lane 0's build positions, for the builder
   std::vector<double> scratch_;  // the force kernel's per-lane values of one pair
@@ -125,7 +142,7 @@ class BatchedEngine {
   // since, bounded per lane by the sum over steps of the largest speed times
   // dt, exceeds half the margin, and after every list build.
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
-  std::vector<double> near_sx_, near_sy_, near_sz_;
+  LaneArray near_sx_, near_sy_, near_sz_;
   std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_;  // the pair's constants
   std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound
   double near_margin_ = 0;
