@@ -18,6 +18,7 @@ namespace {
 // How many pairs ahead the kernel prefetches a partner's lines; refresh_near
 // pads the partners by as many.
 constexpr int kLookAhead = 4;
+constexpr std::size_t kRowScratch = 5 * 8;  // dx, dy, dz, r, 1/r of eight lanes
 
 // Everything the force kernel reads and writes, as plain pointers.
 struct ForceArgs {
@@ -46,6 +47,10 @@ struct ForceArgs {
   double *drift_x, *drift_y, *drift_z;
   const double *build_x, *build_y, *build_z;
   double *displacement, *fastest;
+  // the AVX-512 kernel's per-row scratch: kRowScratch doubles and a touch
+  // mask per pair of the longest row
+  double* row_scratch;
+  std::uint8_t* row_touch;
 };
 
 // Rows of the kernel's scratch: one pair's per-lane values.
@@ -289,9 +294,13 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
       const std::size_t pi = static_cast<std::size_t>(i) * L + half;
       const __m512d xi = _mm512_loadu_pd(a.x + pi), yi = _mm512_loadu_pd(a.y + pi), zi = _mm512_loadu_pd(a.z + pi);
       __m512d afx = zero, afy = zero, afz = zero, atx = zero, aty = zero, atz = zero;
-      for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
-        const int j = a.partner[k];
-        const std::size_t pj = static_cast<std::size_t>(j) * L + half, pk = static_cast<std::size_t>(k) * L + half;
+      // Two passes over the row: first every pair's geometry, with the
+      // square roots and divisions of all its touching pairs issued back to
+      // back (their latency overlaps), then the law of the touching ones.
+      const int row0 = a.row_start[i], row_end = a.row_start[i + 1];
+      for (int k = row0; k < row_end; ++k) {
+        const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * L + half;
+        const std::size_t pk = static_cast<std::size_t>(k) * L + half;
         {  // the partner a few pairs ahead: its lines are far apart and rarely cached (measured: +6%)
           const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * L + half;
           for (const double* base : {a.x, a.y, a.z, a.vx, a.vy, a.vz, a.wx, a.wy, a.wz, static_cast<const double*>(a.fx),
@@ -300,31 +309,47 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
                                      static_cast<const double*>(a.tz)})
             _mm_prefetch(reinterpret_cast<const char*>(base + ahead), _MM_HINT_T0);
         }
-        const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_loadu_pd(a.x + pj)), lx, hlx, nhlx);
-        const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_loadu_pd(a.y + pj)), ly, hly, nhly);
-        const __m512d dz = _mm512_sub_pd(zi, _mm512_loadu_pd(a.z + pj));
+        const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_load_pd(a.x + pj)), lx, hlx, nhlx);
+        const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_load_pd(a.y + pj)), ly, hly, nhly);
+        const __m512d dz = _mm512_sub_pd(zi, _mm512_load_pd(a.z + pj));
         const __m512d rsq =
             _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
         const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(a.reach_sq[k]), _CMP_NGE_UQ);
+        double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
+        a.row_touch[k - row0] = touch;
         if (touch == 0) {  // open in every lane: the springs are forgotten
-          _mm512_storeu_pd(a.sx + pk, zero);
-          _mm512_storeu_pd(a.sy + pk, zero);
-          _mm512_storeu_pd(a.sz + pk, zero);
+          _mm512_store_pd(a.sx + pk, zero);
+          _mm512_store_pd(a.sy + pk, zero);
+          _mm512_store_pd(a.sz + pk, zero);
           continue;
         }
         overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq_of[k]), _CMP_LT_OQ);
-        __m512d s0 = _mm512_loadu_pd(a.sx + pk), s1 = _mm512_loadu_pd(a.sy + pk), s2 = _mm512_loadu_pd(a.sz + pk);
+        const avx512::Distance d = avx512::distance(rsq);
+        _mm512_store_pd(g, dx);
+        _mm512_store_pd(g + 8, dy);
+        _mm512_store_pd(g + 16, dz);
+        _mm512_store_pd(g + 24, d.r);
+        _mm512_store_pd(g + 32, d.rinv);
+      }
+      for (int k = row0; k < row_end; ++k) {
+        const __mmask8 touch = a.row_touch[k - row0];
+        if (touch == 0) continue;
+        const int j = a.partner[k];
+        const std::size_t pj = static_cast<std::size_t>(j) * L + half, pk = static_cast<std::size_t>(k) * L + half;
+        const double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
+        __m512d s0 = _mm512_load_pd(a.sx + pk), s1 = _mm512_load_pd(a.sy + pk), s2 = _mm512_load_pd(a.sz + pk);
         const __m512d radj = _mm512_set1_pd(a.radius[j]);
         const avx512::Law8 c = avx512::contact_law8(
-            constants, dx, dy, dz, rsq, radi, radj, _mm512_set1_pd(a.meff[k]),
-            _mm512_sub_pd(_mm512_loadu_pd(a.vx + pi), _mm512_loadu_pd(a.vx + pj)),
-            _mm512_sub_pd(_mm512_loadu_pd(a.vy + pi), _mm512_loadu_pd(a.vy + pj)),
-            _mm512_sub_pd(_mm512_loadu_pd(a.vz + pi), _mm512_loadu_pd(a.vz + pj)), _mm512_loadu_pd(a.wx + pi),
-            _mm512_loadu_pd(a.wy + pi), _mm512_loadu_pd(a.wz + pi), _mm512_loadu_pd(a.wx + pj),
-            _mm512_loadu_pd(a.wy + pj), _mm512_loadu_pd(a.wz + pj), s0, s1, s2);
-        _mm512_storeu_pd(a.sx + pk, _mm512_maskz_mov_pd(touch, s0));
-        _mm512_storeu_pd(a.sy + pk, _mm512_maskz_mov_pd(touch, s1));
-        _mm512_storeu_pd(a.sz + pk, _mm512_maskz_mov_pd(touch, s2));
+            constants, _mm512_load_pd(g), _mm512_load_pd(g + 8), _mm512_load_pd(g + 16),
+            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(a.meff[k]),
+            _mm512_sub_pd(_mm512_load_pd(a.vx + pi), _mm512_load_pd(a.vx + pj)),
+            _mm512_sub_pd(_mm512_load_pd(a.vy + pi), _mm512_load_pd(a.vy + pj)),
+            _mm512_sub_pd(_mm512_load_pd(a.vz + pi), _mm512_load_pd(a.vz + pj)), _mm512_load_pd(a.wx + pi),
+            _mm512_load_pd(a.wy + pi), _mm512_load_pd(a.wz + pi), _mm512_load_pd(a.wx + pj),
+            _mm512_load_pd(a.wy + pj), _mm512_load_pd(a.wz + pj), s0, s1, s2);
+        _mm512_store_pd(a.sx + pk, _mm512_maskz_mov_pd(touch, s0));
+        _mm512_store_pd(a.sy + pk, _mm512_maskz_mov_pd(touch, s1));
+        _mm512_store_pd(a.sz + pk, _mm512_maskz_mov_pd(touch, s2));
         afx = _mm512_mask_add_pd(afx, touch, afx, c.fx);
         afy = _mm512_mask_add_pd(afy, touch, afy, c.fy);
         afz = _mm512_mask_add_pd(afz, touch, afz, c.fz);
@@ -672,6 +697,13 @@ void BatchedEngine::refresh_near() {
     near_row_start_.push_back(static_cast<std::int32_t>(near_partner_.size()));
   }
   near_partner_.resize(near_partner_.size() + kLookAhead, 0);  // what the look-ahead reads past the last row
+  std::size_t longest = 0;
+  for (int i = 0; i < ng_; ++i)
+    longest = std::max(longest, static_cast<std::size_t>(near_row_start_[i + 1] - near_row_start_[i]));
+  if (row_touch_.size() < longest) {
+    row_touch_.resize(longest);
+    row_scratch_.resize(longest * kRowScratch);
+  }
   std::fill(travel_.begin(), travel_.end(), 0.0);
   ++near_refreshes_;
 }
@@ -689,7 +721,7 @@ bool BatchedEngine::compute_forces(bool drift_next) {
                        wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), guard_sum_.data(),
                        near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data(), drift_next, x_.data(),
                        y_.data(), z_.data(), build_x_.data(), build_y_.data(), build_z_.data(), worst_.data(),
-                       fastest_.data()};
+                       fastest_.data(), row_scratch_.data(), row_touch_.data()};
   return lane_forces(args);
 }
 

@@ -418,7 +418,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
     const __m512d wi1 = rows(wx), wi2 = rows(wy), wi3 = rows(wz);
     const __m512d wj1 = gather(wx, vj), wj2 = gather(wy, vj), wj3 = gather(wz, vj);
 
-    const avx512::Law8 c = avx512::contact_law8(constants, delx, dely, delz, rsq, radi, radj, meff, vr1, vr2, vr3, wi1, wi2,
+    const avx512::Law8 c = avx512::contact_law8(constants, delx, dely, delz, avx512::distance(rsq), radi, radj, meff, vr1, vr2, vr3, wi1, wi2,
                                                 wi3, wj1, wj2, wj3, shear0, shear1, shear2);
     // the overlap guard, guard_sq radsum radsum as the portable selection has it
     close |= _mm512_mask_cmp_pd_mask(live, rsq, _mm512_mul_pd(_mm512_mul_pd(guard, c.radsum), c.radsum), _CMP_LT_OQ);

@@ -29,15 +29,23 @@ struct Law8 {
   __m512d radsum, fx, fy, fz, tx, ty, tz;
 };
 
-// del = x_i - x_j, vr = v_i - v_j; shear (in/out) the springs.
-SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, __m512d rsq,
+// r = sqrt(rsq) and rinv = 1 / r, as distance() gives them.
+struct Distance {
+  __m512d r, rinv;
+};
+SLIPFORK_AVX512 Distance distance(__m512d rsq) {
+  const __m512d r = _mm512_sqrt_pd(rsq);
+  return {r, _mm512_div_pd(_mm512_set1_pd(1.0), r)};
+}
+
+// del = x_i - x_j and the distance() of its square, vr = v_i - v_j; shear
+// (in/out) the springs.
+SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, Distance d,
                                   __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2, __m512d vr3,
                                   __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2, __m512d wj3,
                                   __m512d& shear0, __m512d& shear1, __m512d& shear2) {
-  const __m512d kn = k.kn, kt = k.kt, gn = k.gn, gt = k.gt, mu = k.mu, vdt = k.vdt, zero = k.zero, one = k.one,
-                sign = k.sign;
-  const __m512d r = _mm512_sqrt_pd(rsq);
-  const __m512d rinv = _mm512_div_pd(one, r);
+  const __m512d kn = k.kn, kt = k.kt, gn = k.gn, gt = k.gt, mu = k.mu, vdt = k.vdt, zero = k.zero, sign = k.sign;
+  const __m512d r = d.r, rinv = d.rinv;
   const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
   const __m512d radsum = _mm512_add_pd(radi, radj);
 
