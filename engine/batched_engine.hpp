@@ -143,7 +143,7 @@ class BatchedEngine {
   // dt, exceeds half the margin, and after every list build.
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
   LaneArray near_sx_, near_sy_, near_sz_;
-  std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_;  // the pair's constants
+  std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_, near_spring_ratio_;  // the pair's constants
   LaneArray row_scratch_;             // the AVX-512 force kernel's per-row scratch
   std::vector<std::uint8_t> row_touch_;
   std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound

@@ -39,11 +39,13 @@ SLIPFORK_AVX512 Distance distance(__m512d rsq) {
 }
 
 // del = x_i - x_j and the distance() of its square, vr = v_i - v_j; shear
-// (in/out) the springs.
+// (in/out) the springs. spring_ratio: m_eff gamma_t / k_t where the caller
+// has it (one pair in every lane), else computed where a force is capped.
 SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, Distance d,
                                   __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2, __m512d vr3,
                                   __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2, __m512d wj3,
-                                  __m512d& shear0, __m512d& shear1, __m512d& shear2) {
+                                  __m512d& shear0, __m512d& shear1, __m512d& shear2,
+                                  const __m512d* spring_ratio = nullptr) {
   const __m512d kn = k.kn, kt = k.kt, gn = k.gn, gt = k.gt, mu = k.mu, vdt = k.vdt, zero = k.zero, sign = k.sign;
   const __m512d r = d.r, rinv = d.rinv;
   const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
@@ -93,7 +95,7 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   const __mmask8 has_spring = _mm512_cmp_pd_mask(shrmag2, zero, _CMP_NEQ_UQ);
   if (capped) {  // only capped lanes read what follows: skipping it changes no bit
     const __m512d ratio = _mm512_div_pd(fn, _mm512_sqrt_pd(fs_sq));
-    const __m512d c = _mm512_div_pd(damp_t, kt);
+    const __m512d c = spring_ratio ? *spring_ratio : _mm512_div_pd(damp_t, kt);
     const __mmask8 rescale = capped & has_spring;
     const __m512d scale = _mm512_maskz_mov_pd(has_spring, ratio);
     const __m512d cv1 = _mm512_mul_pd(c, vtr1), cv2 = _mm512_mul_pd(c, vtr2), cv3 = _mm512_mul_pd(c, vtr3);
