@@ -80,11 +80,11 @@ const ReplicaEnd& ReferenceCache::get(const ForkPoint& fork, std::int64_t k, dou
 }
 
 int batch_size(std::size_t pending) {
-  // Per lane, a batch of 8 costs ~10% less than one of 16 (half the lane
-  // arrays to keep in cache), and from 5 lanes on a padded batch of 8 costs
-  // less than its lanes alone (4: about the same); measured on the AMD EPYC
-  // with bench/run_bench_replicas.sh, its batch_width lines.
-  return pending >= 5 ? static_cast<int>(std::min<std::size_t>(pending, 8)) : 0;
+  // Per lane, a batch of 8 costs about what one of 16 does, and pads fewer
+  // lanes; from 4 lanes on a padded batch of 8 costs less than its lanes
+  // alone (1.4 to 1.55 times their rate; 3 lanes: 1.1 to 1.2). Measured on
+  // the AMD EPYC with bench/run_bench_replicas.sh, its batch_width lines.
+  return pending >= 4 ? static_cast<int>(std::min<std::size_t>(pending, 8)) : 0;
 }
 
 namespace {

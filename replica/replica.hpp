@@ -78,7 +78,7 @@ ReplicaMode parse_replica_mode(const std::string& name, const std::string& what)
 std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& perturbations,
                                   ReferenceCache& cache, ReplicaMode mode = ReplicaMode::Batched);
 // How many of `pending` replicas of one k the next batch takes: 8 at most,
-// none (run them alone) below 5.
+// none (run them alone) below 4.
 int batch_size(std::size_t pending);
 
 // A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
