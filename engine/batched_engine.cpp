@@ -301,13 +301,9 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
       for (int k = row0; k < row_end; ++k) {
         const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * L + half;
         const std::size_t pk = static_cast<std::size_t>(k) * L + half;
-        {  // the partner a few pairs ahead: its lines are far apart and rarely cached (measured: +6%)
+        {  // the position of the partner a few pairs ahead: its lanes' lines are far apart and rarely cached
           const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * L + half;
-          for (const double* base : {a.x, a.y, a.z, a.vx, a.vy, a.vz, a.wx, a.wy, a.wz, static_cast<const double*>(a.fx),
-                                     static_cast<const double*>(a.fy), static_cast<const double*>(a.fz),
-                                     static_cast<const double*>(a.tx), static_cast<const double*>(a.ty),
-                                     static_cast<const double*>(a.tz)})
-            _mm_prefetch(reinterpret_cast<const char*>(base + ahead), _MM_HINT_T0);
+          for (const double* base : {a.x, a.y, a.z}) _mm_prefetch(reinterpret_cast<const char*>(base + ahead), _MM_HINT_T0);
         }
         const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_load_pd(a.x + pj)), lx, hlx, nhlx);
         const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_load_pd(a.y + pj)), ly, hly, nhly);
@@ -324,6 +320,12 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
           continue;
         }
         overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq_of[k]), _CMP_LT_OQ);
+        // what the second pass reads of a touching partner (together: +6%)
+        for (const double* base : {a.vx, a.vy, a.vz, a.wx, a.wy, a.wz, static_cast<const double*>(a.fx),
+                                     static_cast<const double*>(a.fy), static_cast<const double*>(a.fz),
+                                     static_cast<const double*>(a.tx), static_cast<const double*>(a.ty),
+                                     static_cast<const double*>(a.tz)})
+            _mm_prefetch(reinterpret_cast<const char*>(base + pj), _MM_HINT_T0);
         const avx512::Distance d = avx512::distance(rsq);
         _mm512_store_pd(g, dx);
         _mm512_store_pd(g + 8, dy);
