@@ -413,6 +413,93 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
 }
 #endif
 
+// The top plate's spheres follow each lane's plate (place_top_plate's
+// expressions, lane by lane).
+template <int L>
+__attribute__((always_inline)) inline void place_top_of_width(int nt, const double* __restrict offset_x,
+                                                              const double* __restrict plate, double lx,
+                                                              double* __restrict x, double* __restrict z,
+                                                              double* __restrict vx, double* __restrict vz) {
+  const double* X = plate;  // plate: X, Z, VX, VZ, L lanes each
+  const double* Z = plate + L;
+  const double* VX = plate + 2 * L;
+  const double* VZ = plate + 3 * L;
+  for (int k = 0; k < nt; ++k)
+    for (int l = 0; l < L; ++l) {
+      const std::size_t u = static_cast<std::size_t>(k) * L + l;
+      x[u] = wrap_periodic(offset_x[k] + X[l], lx);
+      z[u] = Z[l];
+      vx[u] = VX[l];
+      vz[u] = VZ[l];
+    }
+}
+
+// Per listed pair, whether it is closer than r_i + r_j + margin in some
+// lane: what refresh_near keeps.
+template <int L>
+__attribute__((always_inline)) inline void near_flags_of_width(int ng, const std::int32_t* row_start,
+                                                               const std::int32_t* partner, const double* radius,
+                                                               double margin, const double* __restrict x,
+                                                               const double* __restrict y, const double* __restrict z,
+                                                               double lx, double ly, std::uint8_t* out) {
+  const double hlx = 0.5 * lx, hly = 0.5 * ly;
+  for (int i = 0; i < ng; ++i)
+    for (int k = row_start[i]; k < row_start[i + 1]; ++k) {
+      const int j = partner[k];
+      const double near = radius[i] + radius[j] + margin;
+      const double near_sq = near * near;
+      const double* xi = x + static_cast<std::size_t>(i) * L;
+      const double* xj = x + static_cast<std::size_t>(j) * L;
+      const double* yi = y + static_cast<std::size_t>(i) * L;
+      const double* yj = y + static_cast<std::size_t>(j) * L;
+      const double* zi = z + static_cast<std::size_t>(i) * L;
+      const double* zj = z + static_cast<std::size_t>(j) * L;
+      std::uint64_t any = 0;
+      for (int l = 0; l < L; ++l) {
+        const double dx = minimum_image(xi[l] - xj[l], lx, hlx);
+        const double dy = minimum_image(yi[l] - yj[l], ly, hly);
+        const double dz = zi[l] - zj[l];
+        any |= dx * dx + dy * dy + dz * dz < near_sq ? 1 : 0;
+      }
+      out[k] = any != 0;
+    }
+}
+
+SLIPFORK_KERNEL_BODY void place_top_8_body(int nt, const double* o, const double* p, double lx, double* x, double* z,
+                                           double* vx, double* vz) {
+  place_top_of_width<8>(nt, o, p, lx, x, z, vx, vz);
+}
+SLIPFORK_KERNEL_BODY void place_top_16_body(int nt, const double* o, const double* p, double lx, double* x, double* z,
+                                            double* vx, double* vz) {
+  place_top_of_width<16>(nt, o, p, lx, x, z, vx, vz);
+}
+SLIPFORK_ISA_DISPATCH(void, place_top_8,
+                      (int nt, const double* o, const double* p, double lx, double* x, double* z, double* vx,
+                       double* vz),
+                      (nt, o, p, lx, x, z, vx, vz))
+SLIPFORK_ISA_DISPATCH(void, place_top_16,
+                      (int nt, const double* o, const double* p, double lx, double* x, double* z, double* vx,
+                       double* vz),
+                      (nt, o, p, lx, x, z, vx, vz))
+SLIPFORK_KERNEL_BODY void near_flags_8_body(int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r,
+                                            double m, const double* x, const double* y, const double* z, double lx,
+                                            double ly, std::uint8_t* out) {
+  near_flags_of_width<8>(ng, rs, pt, r, m, x, y, z, lx, ly, out);
+}
+SLIPFORK_KERNEL_BODY void near_flags_16_body(int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r,
+                                             double m, const double* x, const double* y, const double* z, double lx,
+                                             double ly, std::uint8_t* out) {
+  near_flags_of_width<16>(ng, rs, pt, r, m, x, y, z, lx, ly, out);
+}
+SLIPFORK_ISA_DISPATCH(void, near_flags_8,
+                      (int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r, double m,
+                       const double* x, const double* y, const double* z, double lx, double ly, std::uint8_t* out),
+                      (ng, rs, pt, r, m, x, y, z, lx, ly, out))
+SLIPFORK_ISA_DISPATCH(void, near_flags_16,
+                      (int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r, double m,
+                       const double* x, const double* y, const double* z, double lx, double ly, std::uint8_t* out),
+                      (ng, rs, pt, r, m, x, y, z, lx, ly, out))
+
 // One set of variants per width: the kernels inline into each, compiled for its ISA.
 SLIPFORK_KERNEL_BODY void lane_forces_8_body(const ForceArgs& a) { lane_forces_of_width<8>(a); }
 SLIPFORK_KERNEL_BODY void lane_forces_16_body(const ForceArgs& a) { lane_forces_of_width<16>(a); }
@@ -517,6 +604,7 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
   guard_sum_.assign(L, 0.0);
+  plate_lanes_.assign(4 * L, 0.0);
   fastest_.assign(L, 0.0);
   travel_.assign(L, 0.0);
   near_margin_ = kNearMarginPerSkin * skin_;
@@ -544,16 +632,13 @@ void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing) {
 }
 
 void BatchedEngine::place_top_plates() {
-  const int first = ng_ + nb_;
-  for (int k = 0; k < nt_; ++k)
-    for (int l = 0; l < width_; ++l) {
-      const std::size_t u = at(first + k, l);
-      x_[u] = wrap_periodic(offset_x_[k] + X_[l], box_.lx);
-      y_[u] = offset_y_[k];
-      z_[u] = Z_[l];
-      vx_[u] = VX_[l];
-      vz_[u] = VZ_[l];
-    }
+  const std::size_t first = static_cast<std::size_t>(ng_ + nb_) * width_;
+  std::copy(X_.begin(), X_.end(), plate_lanes_.begin());
+  std::copy(Z_.begin(), Z_.end(), plate_lanes_.begin() + width_);
+  std::copy(VX_.begin(), VX_.end(), plate_lanes_.begin() + 2 * width_);
+  std::copy(VZ_.begin(), VZ_.end(), plate_lanes_.begin() + 3 * width_);
+  (width_ == 8 ? place_top_8 : place_top_16)(nt_, offset_x_.data(), plate_lanes_.data(), box_.lx, &x_[first],
+                                            &z_[first], &vx_[first], &vz_[first]);
 }
 
 void BatchedEngine::mark_rebuilds() {
@@ -668,21 +753,14 @@ void BatchedEngine::refresh_near() {
   near_sx_.clear();
   near_sy_.clear();
   near_sz_.clear();
-  const double hlx = 0.5 * box_.lx, hly = 0.5 * box_.ly;
+  near_flag_.resize(partner_.size());
+  (width_ == 8 ? near_flags_8 : near_flags_16)(ng_, row_start_.data(), partner_.data(), radius_.data(), near_margin_,
+                                              x_.data(), y_.data(), z_.data(), box_.lx, box_.ly, near_flag_.data());
   for (int i = 0; i < ng_; ++i) {
     for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
       const int j = partner_[k];
-      const double near = radius_[i] + radius_[j] + near_margin_;
-      bool is_near = false;
-      for (std::size_t l = 0; l < L; ++l) {
-        const std::size_t u = at(i, static_cast<int>(l)), v = at(j, static_cast<int>(l));
-        const double dx = minimum_image(x_[u] - x_[v], box_.lx, hlx);
-        const double dy = minimum_image(y_[u] - y_[v], box_.ly, hly);
-        const double dz = z_[u] - z_[v];
-        is_near |= dx * dx + dy * dy + dz * dz < near * near;
-      }
       const std::size_t pk = static_cast<std::size_t>(k) * L;
-      if (!is_near) {  // open in every lane now, as the force kernel would leave it
+      if (!near_flag_[k]) {  // open in every lane now, as the force kernel would leave it
         std::fill_n(shear_x_.begin() + pk, L, 0.0);
         std::fill_n(shear_y_.begin() + pk, L, 0.0);
         std::fill_n(shear_z_.begin() + pk, L, 0.0);

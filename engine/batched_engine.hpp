@@ -119,6 +119,7 @@ class BatchedEngine {
   LaneArray build_x_, build_y_, build_z_;  // grains only
   // per lane
   std::vector<double> X_, Z_, VX_, VZ_, FX_, FZ_, build_X_, build_Z_;
+  std::vector<double> plate_lanes_;  // X, Z, VX, VZ of every lane, for place_top_plates
   std::vector<Engine::PlateForcing> forcing_;
   std::vector<char> rebuilding_;
   std::vector<double> overlap_flag_;  // per lane, 1 when the guard's overlap was crossed
@@ -142,6 +143,7 @@ class BatchedEngine {
   // since, bounded per lane by the sum over steps of the largest speed times
   // dt, exceeds half the margin, and after every list build.
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
+  std::vector<std::uint8_t> near_flag_;  // per listed pair: near in some lane (refresh_near's scratch)
   LaneArray near_sx_, near_sy_, near_sz_;
   std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_, near_spring_ratio_;  // the pair's constants
   LaneArray row_scratch_;             // the AVX-512 force kernel's per-row scratch
