@@ -792,9 +792,11 @@ void BatchedEngine::refresh_near() {
 }
 
 bool BatchedEngine::compute_forces(bool drift_next) {
-  // the grains' forces were cleared by the first kick; the plates' here
-  const std::size_t grains = static_cast<std::size_t>(ng_) * width_;
-  for (auto* f : {&fx_, &fy_, &fz_, &tx_, &ty_, &tz_}) std::fill(f->begin() + grains, f->end(), 0.0);
+  // The grains' forces were cleared by the first kick; of the plates', only
+  // the top spheres' fx and fz are read (the plate's force), so only they
+  // are cleared: the rest sum up unread.
+  const std::size_t top = static_cast<std::size_t>(ng_ + nb_) * width_;
+  for (auto* f : {&fx_, &fz_}) std::fill(f->begin() + top, f->end(), 0.0);
   std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
   const ForceArgs args{ng_, width_, near_row_start_.data(), near_partner_.data(), x_.data(), y_.data(), z_.data(), vx_.data(),
                        vy_.data(), vz_.data(), wx_.data(), wy_.data(), wz_.data(), radius_.data(),
