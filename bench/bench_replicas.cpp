@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
   long long every = 10, series_every = 20, corr_every = 10;
   int repeat = 7, frequencies = 16, cache_repeat = 3;
   double n_min = 1.0, n_max = 1000.0;
-  int batch_lanes = 16, batch_repeat = 3;
+  int batch_lanes = 16, batch_repeat = 5;
   bool batched_only = false;
   double batch_omega_min = 1.0, batch_omega_max = 9.0;
   std::vector<int> batch_widths{5, 8, 13, 16};

@@ -40,6 +40,7 @@ struct ForceArgs {
   // per near pair, as the portable kernel computes them: (r_i + r_j)^2,
   // guard_sq (r_i + r_j)^2, m_eff and m_eff gamma_t / k_t
   const double *reach_sq, *guard_sq_of, *meff, *spring_ratio;
+  const double *radsum, *meff_gn, *damp_t;  // r_i + r_j, m_eff gamma_n, m_eff gamma_t
   // drift_next: the next step's first half kick and drift too, with its skin
   // test and speed bound (lane_kick_of_width's first pass), right after the
   // second kick, when the caller runs another step
@@ -341,7 +342,8 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
         __m512d s0 = _mm512_load_pd(a.sx + pk), s1 = _mm512_load_pd(a.sy + pk), s2 = _mm512_load_pd(a.sz + pk);
         const __m512d radj = _mm512_set1_pd(a.radius[j]);
-        const __m512d spring_ratio = _mm512_set1_pd(a.spring_ratio[k]);
+        const avx512::PairConstants pair{_mm512_set1_pd(a.radsum[k]), _mm512_set1_pd(a.meff_gn[k]),
+                                         _mm512_set1_pd(a.damp_t[k]), _mm512_set1_pd(a.spring_ratio[k])};
         const avx512::Law8 c = avx512::contact_law8(
             constants, _mm512_load_pd(g), _mm512_load_pd(g + 8), _mm512_load_pd(g + 16),
             {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(a.meff[k]),
@@ -349,7 +351,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
             _mm512_sub_pd(_mm512_load_pd(a.vy + pi), _mm512_load_pd(a.vy + pj)),
             _mm512_sub_pd(_mm512_load_pd(a.vz + pi), _mm512_load_pd(a.vz + pj)), _mm512_load_pd(a.wx + pi),
             _mm512_load_pd(a.wy + pi), _mm512_load_pd(a.wz + pi), _mm512_load_pd(a.wx + pj),
-            _mm512_load_pd(a.wy + pj), _mm512_load_pd(a.wz + pj), s0, s1, s2, &spring_ratio);
+            _mm512_load_pd(a.wy + pj), _mm512_load_pd(a.wz + pj), s0, s1, s2, &pair);
         _mm512_store_pd(a.sx + pk, _mm512_maskz_mov_pd(touch, s0));
         _mm512_store_pd(a.sy + pk, _mm512_maskz_mov_pd(touch, s1));
         _mm512_store_pd(a.sz + pk, _mm512_maskz_mov_pd(touch, s2));
@@ -750,6 +752,9 @@ void BatchedEngine::refresh_near() {
   near_guard_sq_.clear();
   near_meff_.clear();
   near_spring_ratio_.clear();
+  near_radsum_.clear();
+  near_meff_gn_.clear();
+  near_damp_t_.clear();
   near_sx_.clear();
   near_sy_.clear();
   near_sz_.clear();
@@ -773,6 +778,9 @@ void BatchedEngine::refresh_near() {
       near_guard_sq_.push_back(overlap_guard_sq_ * radsum * radsum);
       near_meff_.push_back(1.0 / (contact_inv_mass_[i] + contact_inv_mass_[j]));
       near_spring_ratio_.push_back(near_meff_.back() * law_.gamma_t / law_.kt);  // the law's (meff gt) / kt
+      near_radsum_.push_back(radsum);
+      near_meff_gn_.push_back(near_meff_.back() * law_.gamma_n);
+      near_damp_t_.push_back(near_meff_.back() * law_.gamma_t);
       near_sx_.insert(near_sx_.end(), shear_x_.begin() + pk, shear_x_.begin() + pk + L);
       near_sy_.insert(near_sy_.end(), shear_y_.begin() + pk, shear_y_.begin() + pk + L);
       near_sz_.insert(near_sz_.end(), shear_z_.begin() + pk, shear_z_.begin() + pk + L);
@@ -804,7 +812,8 @@ bool BatchedEngine::compute_forces(bool drift_next) {
                        near_sx_.data(), near_sy_.data(), near_sz_.data(), scratch_.data(), overlap_flag_.data(),
                        box_.lx, box_.ly, overlap_guard_sq_, dt_, law_, vx_.data(), vy_.data(), vz_.data(),
                        wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), guard_sum_.data(),
-                       near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data(), near_spring_ratio_.data(), drift_next, x_.data(),
+                       near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data(), near_spring_ratio_.data(), near_radsum_.data(), near_meff_gn_.data(),
+                       near_damp_t_.data(), drift_next, x_.data(),
                        y_.data(), z_.data(), build_x_.data(), build_y_.data(), build_z_.data(), worst_.data(),
                        fastest_.data(), row_scratch_.data(), row_touch_.data()};
   return lane_forces(args);

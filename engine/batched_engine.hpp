@@ -146,6 +146,7 @@ class BatchedEngine {
   std::vector<std::uint8_t> near_flag_;  // per listed pair: near in some lane (refresh_near's scratch)
   LaneArray near_sx_, near_sy_, near_sz_;
   std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_, near_spring_ratio_;  // the pair's constants
+  std::vector<double> near_radsum_, near_meff_gn_, near_damp_t_;
   LaneArray row_scratch_;             // the AVX-512 force kernel's per-row scratch
   std::vector<std::uint8_t> row_touch_;
   std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound

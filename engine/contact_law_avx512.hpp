@@ -38,18 +38,25 @@ SLIPFORK_AVX512 Distance distance(__m512d rsq) {
   return {r, _mm512_div_pd(_mm512_set1_pd(1.0), r)};
 }
 
+// What depends on the pair alone, where the caller has it once for all
+// lanes (one pair in every lane): r_i + r_j, m_eff gamma_n, m_eff gamma_t and
+// m_eff gamma_t / k_t, each the law's own expression.
+struct PairConstants {
+  __m512d radsum, meff_gn, damp_t, spring_ratio;
+};
+
 // del = x_i - x_j and the distance() of its square, vr = v_i - v_j; shear
-// (in/out) the springs. spring_ratio: m_eff gamma_t / k_t where the caller
-// has it (one pair in every lane), else computed where a force is capped.
+// (in/out) the springs. pair: the pair's constants where the caller has
+// them, else computed here.
 SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, Distance d,
                                   __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2, __m512d vr3,
                                   __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2, __m512d wj3,
                                   __m512d& shear0, __m512d& shear1, __m512d& shear2,
-                                  const __m512d* spring_ratio = nullptr) {
+                                  const PairConstants* pair = nullptr) {
   const __m512d kn = k.kn, kt = k.kt, gn = k.gn, gt = k.gt, mu = k.mu, vdt = k.vdt, zero = k.zero, sign = k.sign;
   const __m512d r = d.r, rinv = d.rinv;
   const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
-  const __m512d radsum = _mm512_add_pd(radi, radj);
+  const __m512d radsum = pair ? pair->radsum : _mm512_add_pd(radi, radj);
 
   const __m512d vnnr = _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(vr1, delx), _mm512_mul_pd(vr2, dely)),
                                      _mm512_mul_pd(vr3, delz));
@@ -64,7 +71,7 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   const __m512d wr2 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi2), _mm512_mul_pd(radj, wj2)), rinv);
   const __m512d wr3 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi3), _mm512_mul_pd(radj, wj3)), rinv);
 
-  const __m512d damp = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(meff, gn), vnnr), rsqinv);
+  const __m512d damp = _mm512_mul_pd(_mm512_mul_pd(pair ? pair->meff_gn : _mm512_mul_pd(meff, gn), vnnr), rsqinv);
   const __m512d ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, _mm512_sub_pd(radsum, r)), rinv), damp);
 
   const __m512d vtr1 = _mm512_sub_pd(vt1, _mm512_sub_pd(_mm512_mul_pd(delz, wr2), _mm512_mul_pd(dely, wr3)));
@@ -84,7 +91,7 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   shear1 = _mm512_sub_pd(shear1, _mm512_mul_pd(rsht, dely));
   shear2 = _mm512_sub_pd(shear2, _mm512_mul_pd(rsht, delz));
 
-  const __m512d damp_t = _mm512_mul_pd(meff, gt);
+  const __m512d damp_t = pair ? pair->damp_t : _mm512_mul_pd(meff, gt);
   __m512d fs1 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear0), _mm512_mul_pd(damp_t, vtr1)), sign);
   __m512d fs2 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear1), _mm512_mul_pd(damp_t, vtr2)), sign);
   __m512d fs3 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear2), _mm512_mul_pd(damp_t, vtr3)), sign);
@@ -95,7 +102,7 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   const __mmask8 has_spring = _mm512_cmp_pd_mask(shrmag2, zero, _CMP_NEQ_UQ);
   if (capped) {  // only capped lanes read what follows: skipping it changes no bit
     const __m512d ratio = _mm512_div_pd(fn, _mm512_sqrt_pd(fs_sq));
-    const __m512d c = spring_ratio ? *spring_ratio : _mm512_div_pd(damp_t, kt);
+    const __m512d c = pair ? pair->spring_ratio : _mm512_div_pd(damp_t, kt);
     const __mmask8 rescale = capped & has_spring;
     const __m512d scale = _mm512_maskz_mov_pd(has_spring, ratio);
     const __m512d cv1 = _mm512_mul_pd(c, vtr1), cv2 = _mm512_mul_pd(c, vtr2), cv3 = _mm512_mul_pd(c, vtr3);
