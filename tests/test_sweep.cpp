@@ -139,8 +139,16 @@ TEST_CASE("a sweep killed with SIGKILL mid-sweep and resumed gives the uninterru
   const fs::path dir = scratch_dir("sweep_kill");
   write_text(dir / "job.toml", job.text());
   int kills = 0, mid_sweep = 0, restarts = 0;
-  double delay = 0.25 * t_ref;  // the first one most likely lands before any replica is done
-  for (int attempt = 0; attempt < 10 && mid_sweep < 3; ++attempt) {
+  // Kill times found by bisection, each try from an empty directory (so
+  // every try has the same timeline): `early` killed before any replica was
+  // stored, `late` let the sweep finish or store everything. Then one more
+  // kill mid-sweep in the directory that already has one, after resuming.
+  double early = 0, late = -1, delay = 0.25 * t_ref;
+  for (int attempt = 0; attempt < 14 && mid_sweep < 2; ++attempt) {
+    if (mid_sweep == 0) {
+      for (const char* f : {"results.h5", "results.h5.seg", "traj.h5", "traj.h5.seg"}) fs::remove_all(dir / f);
+      ++restarts;
+    }
     const int code = sweep_killed_after(dir, 3, delay);
     INFO("attempt " << attempt << " delay " << delay << " s, exit " << code << "\n" << read_text(dir / "kill.log"));
     std::size_t done = 0;
@@ -157,20 +165,20 @@ TEST_CASE("a sweep killed with SIGKILL mid-sweep and resumed gives the uninterru
       done = c.results.size();
       if (code == 137) check_status(dir, c, parsed);
     }
-    if (code == 137) {
-      ++kills;
-      if (done > 0 && done < expected) ++mid_sweep;
-      if (done == 0) delay += 0.25 * t_ref;
+    if (code != 137) {
+      REQUIRE(code == 0);  // finished before the kill
+      CHECK(done == expected);
+    }
+    kills += code == 137;
+    if (code == 137 && done > 0 && done < expected) {
+      ++mid_sweep;  // keep this directory; the next try resumes it and is killed at a quarter of the delay
+      delay *= 0.25;
       continue;
     }
-    REQUIRE(code == 0);  // finished before the kill
-    CHECK(done == expected);
-    if (mid_sweep > 0) break;
-    // it finished without a kill mid-sweep: start over, killing sooner
-    fs::remove(dir / "results.h5");
-    fs::remove(dir / "traj.h5");
-    delay = std::max(0.2, 0.6 * delay);
-    ++restarts;
+    if (mid_sweep > 0) break;  // the resumed run got nothing done or finished: enough
+    if (done == 0) early = delay;
+    else late = delay;
+    delay = late < 0 ? 2 * delay : 0.5 * (early + late);
   }
   WARN("reference (1 process) " << t_ref << " s; " << kills << " kills, " << mid_sweep << " mid-sweep, " << restarts
                                 << " restarts; " << seconds_since(start) << " s so far");
