@@ -321,12 +321,10 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
           continue;
         }
         overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq_of[k]), _CMP_LT_OQ);
-        // what the second pass reads of a touching partner (together: +6%)
-        for (const double* base : {a.vx, a.vy, a.vz, a.wx, a.wy, a.wz, static_cast<const double*>(a.fx),
-                                     static_cast<const double*>(a.fy), static_cast<const double*>(a.fz),
-                                     static_cast<const double*>(a.tx), static_cast<const double*>(a.ty),
-                                     static_cast<const double*>(a.tz)})
-            _mm_prefetch(reinterpret_cast<const char*>(base + pj), _MM_HINT_T0);
+        // the velocities the second pass reads of a touching partner (with
+        // the positions' look-ahead: +6%; its forces too: no gain)
+        for (const double* base : {a.vx, a.vy, a.vz, a.wx, a.wy, a.wz})
+          _mm_prefetch(reinterpret_cast<const char*>(base + pj), _MM_HINT_T0);
         const avx512::Distance d = avx512::distance(rsq);
         _mm512_store_pd(g, dx);
         _mm512_store_pd(g + 8, dy);
