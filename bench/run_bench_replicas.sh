@@ -2,11 +2,12 @@
 # Replica benchmark (bench/bench_replicas.cpp): driven step vs reference, perturbed and
 # relaxation replicas, what skipping unneeded outputs saves, the reference cache over one
 # fork's frequency sweep, and batched against solo replicas: the reference and 15 P+ trains
-# from one fork, alone and as the 16 lanes of one BatchedEngine, in CPU seconds of the
-# thread, side by side; it prints `batched_vs_solo X` (replica steps/s per core, batched
-# over solo) and `batched_equals_solo yes` when every lane's final state equals its solo
-# run bit for bit (and fails otherwise). One core; about 2 minutes with the defaults on
-# the project's 2-core machine; `--batched-only` runs the batched comparison alone (20 s).
+# from one fork, alone and as respond_all runs them (batches of 8 lanes), in CPU seconds of
+# the thread, side by side, best of 5 each; it prints `batched_vs_solo X` (replica steps/s
+# per core, batched over solo) and `batched_equals_solo yes` when every lane's final state
+# equals its solo run bit for bit (and fails otherwise). One core; about 1 minute with the
+# defaults on the project's 2-core machine; `--batched-only` runs the batched comparison
+# alone (30 s).
 #
 #   bench/run_bench_replicas.sh [BUILD_DIR] [bench_replicas arguments...]   (default: build)
 #
