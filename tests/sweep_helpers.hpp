@@ -9,7 +9,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <functional>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -160,16 +159,15 @@ inline bool gone_or_zombie(pid_t pid) {
 // mpirun and every rank with SIGKILL at once (killing mpirun alone leaves
 // its ranks running). Returns 137 when the job was killed, else the exit
 // code of mpirun (the sweep finished first).
-// Runs a sweep in dir and SIGKILLs it (mpirun and every rank) once `now()`
-// says so (polled every 5 ms), or lets it finish; its exit code (137 when killed).
-inline int sweep_killed_when(const fs::path& dir, int np, const std::function<bool()>& now) {
+inline int sweep_killed_after(const fs::path& dir, int np, double delay) {
   allow_mpi_as_root();
   const std::string cmd = "cd '" + dir.string() + "' && exec " + launcher(np) + binary() + " sweep job.toml >>kill.log 2>&1";
   const char* argv[] = {"/bin/sh", "-c", cmd.c_str(), nullptr};
   pid_t pid = 0;
   if (posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) return -1;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(delay);
   int status = 0;
-  while (!now()) {
+  while (std::chrono::steady_clock::now() < until) {
     if (::waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
@@ -186,12 +184,6 @@ inline int sweep_killed_when(const fs::path& dir, int np, const std::function<bo
   }
   if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-// The same, killed `delay` seconds after the start.
-inline int sweep_killed_after(const fs::path& dir, int np, double delay) {
-  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(delay);
-  return sweep_killed_when(dir, np, [until] { return std::chrono::steady_clock::now() >= until; });
 }
 
 using RowKey = std::tuple<std::int64_t, std::int64_t, int, int, double, double, double>;
