@@ -16,12 +16,11 @@
 namespace slipfork::avx512 {
 
 struct LawConstants {
-  __m512d kn, kt, gn, gt, mu, vdt, zero, one, sign;
+  __m512d kn, kt, gn, gt, mu, vdt, zero, sign;
 };
 SLIPFORK_AVX512 LawConstants law_constants(const ContactParams& law, double dt) {
   return {_mm512_set1_pd(law.kn), _mm512_set1_pd(law.kt), _mm512_set1_pd(law.gamma_n), _mm512_set1_pd(law.gamma_t),
-          _mm512_set1_pd(law.mu), _mm512_set1_pd(dt),     _mm512_setzero_pd(),         _mm512_set1_pd(1.0),
-          _mm512_set1_pd(-0.0)};
+          _mm512_set1_pd(law.mu), _mm512_set1_pd(dt),     _mm512_setzero_pd(),         _mm512_set1_pd(-0.0)};
 }
 
 // What evaluate_contact returns, and r_i + r_j (the guard's measure).
