@@ -415,19 +415,26 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
 
 // The top plate's spheres follow each lane's plate (place_top_plate's
 // expressions, lane by lane).
+struct TopPlateArgs {
+  int nt;
+  const double *offset_x, *X, *Z, *VX, *VZ;  // per sphere; per lane
+  double lx;
+  double *x, *z, *vx, *vz;  // the spheres' lanes
+};
 template <int L>
-__attribute__((always_inline)) inline void place_top_of_width(int nt, const double* __restrict offset_x,
-                                                              const double* __restrict plate, double lx,
-                                                              double* __restrict x, double* __restrict z,
-                                                              double* __restrict vx, double* __restrict vz) {
-  const double* X = plate;  // plate: X, Z, VX, VZ, L lanes each
-  const double* Z = plate + L;
-  const double* VX = plate + 2 * L;
-  const double* VZ = plate + 3 * L;
-  for (int k = 0; k < nt; ++k)
+__attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs& a) {
+  const double* __restrict X = a.X;
+  const double* __restrict Z = a.Z;
+  const double* __restrict VX = a.VX;
+  const double* __restrict VZ = a.VZ;
+  double* __restrict x = a.x;
+  double* __restrict z = a.z;
+  double* __restrict vx = a.vx;
+  double* __restrict vz = a.vz;
+  for (int k = 0; k < a.nt; ++k)
     for (int l = 0; l < L; ++l) {
       const std::size_t u = static_cast<std::size_t>(k) * L + l;
-      x[u] = wrap_periodic(offset_x[k] + X[l], lx);
+      x[u] = wrap_periodic(a.offset_x[k] + X[l], a.lx);
       z[u] = Z[l];
       vx[u] = VX[l];
       vz[u] = VZ[l];
@@ -465,22 +472,10 @@ __attribute__((always_inline)) inline void near_flags_of_width(int ng, const std
     }
 }
 
-SLIPFORK_KERNEL_BODY void place_top_8_body(int nt, const double* o, const double* p, double lx, double* x, double* z,
-                                           double* vx, double* vz) {
-  place_top_of_width<8>(nt, o, p, lx, x, z, vx, vz);
-}
-SLIPFORK_KERNEL_BODY void place_top_16_body(int nt, const double* o, const double* p, double lx, double* x, double* z,
-                                            double* vx, double* vz) {
-  place_top_of_width<16>(nt, o, p, lx, x, z, vx, vz);
-}
-SLIPFORK_ISA_DISPATCH(void, place_top_8,
-                      (int nt, const double* o, const double* p, double lx, double* x, double* z, double* vx,
-                       double* vz),
-                      (nt, o, p, lx, x, z, vx, vz))
-SLIPFORK_ISA_DISPATCH(void, place_top_16,
-                      (int nt, const double* o, const double* p, double lx, double* x, double* z, double* vx,
-                       double* vz),
-                      (nt, o, p, lx, x, z, vx, vz))
+SLIPFORK_KERNEL_BODY void place_top_8_body(const TopPlateArgs& a) { place_top_of_width<8>(a); }
+SLIPFORK_KERNEL_BODY void place_top_16_body(const TopPlateArgs& a) { place_top_of_width<16>(a); }
+SLIPFORK_ISA_DISPATCH(void, place_top_8, (const TopPlateArgs& a), (a))
+SLIPFORK_ISA_DISPATCH(void, place_top_16, (const TopPlateArgs& a), (a))
 SLIPFORK_KERNEL_BODY void near_flags_8_body(int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r,
                                             double m, const double* x, const double* y, const double* z, double lx,
                                             double ly, std::uint8_t* out) {
@@ -604,7 +599,6 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
   guard_sum_.assign(L, 0.0);
-  plate_lanes_.assign(4 * L, 0.0);
   fastest_.assign(L, 0.0);
   travel_.assign(L, 0.0);
   near_margin_ = kNearMarginPerSkin * skin_;
@@ -633,12 +627,9 @@ void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing) {
 
 void BatchedEngine::place_top_plates() {
   const std::size_t first = static_cast<std::size_t>(ng_ + nb_) * width_;
-  std::copy(X_.begin(), X_.end(), plate_lanes_.begin());
-  std::copy(Z_.begin(), Z_.end(), plate_lanes_.begin() + width_);
-  std::copy(VX_.begin(), VX_.end(), plate_lanes_.begin() + 2 * width_);
-  std::copy(VZ_.begin(), VZ_.end(), plate_lanes_.begin() + 3 * width_);
-  (width_ == 8 ? place_top_8 : place_top_16)(nt_, offset_x_.data(), plate_lanes_.data(), box_.lx, &x_[first],
-                                            &z_[first], &vx_[first], &vz_[first]);
+  const TopPlateArgs args{nt_,     offset_x_.data(), X_.data(),   Z_.data(),   VX_.data(),  VZ_.data(),
+                          box_.lx, &x_[first],       &z_[first],  &vx_[first], &vz_[first]};
+  (width_ == 8 ? place_top_8 : place_top_16)(args);
 }
 
 void BatchedEngine::mark_rebuilds() {

@@ -119,7 +119,6 @@ class BatchedEngine {
   LaneArray build_x_, build_y_, build_z_;  // grains only
   // per lane
   std::vector<double> X_, Z_, VX_, VZ_, FX_, FZ_, build_X_, build_Z_;
-  std::vector<double> plate_lanes_;  // X, Z, VX, VZ of every lane, for place_top_plates
   std::vector<Engine::PlateForcing> forcing_;
   std::vector<char> rebuilding_;
   std::vector<double> overlap_flag_;  // per lane, 1 when the guard's overlap was crossed
