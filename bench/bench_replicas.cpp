@@ -453,14 +453,22 @@ int main(int argc, char** argv) {
         }
         return out;
       };
-      auto run_batched = [&](const std::vector<slipfork::Perturbation>& ps) {
+      // One batch whose lane l is perturbed by lane_pert[l] (none: a reference), run over tau.
+      auto run_lanes = [&](const std::vector<const slipfork::Perturbation*>& lane_pert) {
         const slipfork::Engine prototype = slipfork::replica_engine(fork, 1);
-        slipfork::BatchedEngine batch(prototype, static_cast<int>(ps.size()) + 1);
-        for (std::size_t l = 0; l < ps.size(); ++l)
-          batch.set_plate_forcing(static_cast<int>(l) + 1,
-                                  slipfork::pulse_forcing(fork, ps[l], batch.step_count(), batch.dt()));
+        slipfork::BatchedEngine batch(prototype, static_cast<int>(lane_pert.size()));
+        for (std::size_t l = 0; l < lane_pert.size(); ++l)
+          if (lane_pert[l])
+            batch.set_plate_forcing(static_cast<int>(l),
+                                    slipfork::pulse_forcing(fork, *lane_pert[l], batch.step_count(), batch.dt()));
         batch.run_steps(steps);
         return batch;
+      };
+      // The reference and ps: lane 0 and the lanes after it.
+      auto with_reference = [](const std::vector<slipfork::Perturbation>& ps) {
+        std::vector<const slipfork::Perturbation*> all{nullptr};
+        for (const auto& p : ps) all.push_back(&p);
+        return all;
       };
       auto run_alone = [&](const slipfork::Perturbation* p) {
         slipfork::Engine e = slipfork::replica_engine(fork, 1);
@@ -473,8 +481,7 @@ int main(int argc, char** argv) {
       std::string batching;
       long long near_refreshes = 0, near_pairs = 0, list_builds = 0;
       auto run_as_respond_all = [&](const std::vector<slipfork::Perturbation>& ps) {
-        std::vector<const slipfork::Perturbation*> all{nullptr};
-        for (const auto& p : ps) all.push_back(&p);
+        const std::vector<const slipfork::Perturbation*> all = with_reference(ps);
         std::vector<slipfork::DynamicState> out;
         batching.clear();
         for (std::size_t next = 0; next < all.size();) {
@@ -485,12 +492,8 @@ int main(int argc, char** argv) {
             break;
           }
           batching += " " + std::to_string(take);
-          const slipfork::Engine prototype = slipfork::replica_engine(fork, 1);
-          slipfork::BatchedEngine batch(prototype, take);
-          for (int l = 0; l < take; ++l)
-            if (all[next + l])
-              batch.set_plate_forcing(l, slipfork::pulse_forcing(fork, *all[next + l], batch.step_count(), batch.dt()));
-          batch.run_steps(steps);
+          const slipfork::BatchedEngine batch =
+              run_lanes(std::vector<const slipfork::Perturbation*>(all.begin() + next, all.begin() + next + take));
           for (int l = 0; l < take; ++l) out.push_back(batch.capture(l));
           list_builds = batch.list_builds();
           near_refreshes = batch.near_refreshes();
@@ -530,7 +533,7 @@ int main(int argc, char** argv) {
         double t = 1e300;
         for (int r = 0; r < batch_repeat; ++r) {
           cpu_clock = thread_cpu_seconds();
-          run_batched(wps);
+          run_lanes(with_reference(wps));
           t = std::min(t, (thread_cpu_seconds() - cpu_clock));
         }
         const double rate = static_cast<double>(w) * static_cast<double>(steps) / t;
