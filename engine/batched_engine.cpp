@@ -37,10 +37,7 @@ struct ForceArgs {
   double *kick_vx, *kick_vy, *kick_vz, *kick_wx, *kick_wy, *kick_wz;
   const double *inv_mass, *inv_inertia;
   double* guard_sum;
-  // per near pair, as the portable kernel computes them: (r_i + r_j)^2,
-  // guard_sq (r_i + r_j)^2, m_eff and m_eff gamma_t / k_t
-  const double *reach_sq, *guard_sq_of, *meff, *spring_ratio;
-  const double *radsum, *meff_gn, *damp_t;  // r_i + r_j, m_eff gamma_n, m_eff gamma_t
+  const NearPairConstants* pair;  // per near pair
   // drift_next: the next step's first half kick and drift too, with its skin
   // test and speed bound (lane_kick_of_width's first pass), right after the
   // second kick, when the caller runs another step
@@ -311,7 +308,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const __m512d dz = _mm512_sub_pd(zi, _mm512_load_pd(a.z + pj));
         const __m512d rsq =
             _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(a.reach_sq[k]), _CMP_NGE_UQ);
+        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(a.pair[k].reach_sq), _CMP_NGE_UQ);
         double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
         a.row_touch[k - row0] = touch;
         if (touch == 0) {  // open in every lane: the springs are forgotten
@@ -320,7 +317,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
           _mm512_store_pd(a.sz + pk, zero);
           continue;
         }
-        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.guard_sq_of[k]), _CMP_LT_OQ);
+        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.pair[k].guard_sq), _CMP_LT_OQ);
         // the velocities the second pass reads of a touching partner (with
         // the positions' look-ahead: +6%; its forces too: no gain)
         for (const double* base : {a.vx, a.vy, a.vz, a.wx, a.wy, a.wz})
@@ -340,11 +337,12 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
         __m512d s0 = _mm512_load_pd(a.sx + pk), s1 = _mm512_load_pd(a.sy + pk), s2 = _mm512_load_pd(a.sz + pk);
         const __m512d radj = _mm512_set1_pd(a.radius[j]);
-        const avx512::PairConstants pair{_mm512_set1_pd(a.radsum[k]), _mm512_set1_pd(a.meff_gn[k]),
-                                         _mm512_set1_pd(a.damp_t[k]), _mm512_set1_pd(a.spring_ratio[k])};
+        const NearPairConstants& p = a.pair[k];
+        const avx512::PairConstants pair{_mm512_set1_pd(p.radsum), _mm512_set1_pd(p.meff_gn), _mm512_set1_pd(p.damp_t),
+                                         _mm512_set1_pd(p.spring_ratio)};
         const avx512::Law8 c = avx512::contact_law8(
             constants, _mm512_load_pd(g), _mm512_load_pd(g + 8), _mm512_load_pd(g + 16),
-            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(a.meff[k]),
+            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(p.meff),
             _mm512_sub_pd(_mm512_load_pd(a.vx + pi), _mm512_load_pd(a.vx + pj)),
             _mm512_sub_pd(_mm512_load_pd(a.vy + pi), _mm512_load_pd(a.vy + pj)),
             _mm512_sub_pd(_mm512_load_pd(a.vz + pi), _mm512_load_pd(a.vz + pj)), _mm512_load_pd(a.wx + pi),
@@ -737,13 +735,7 @@ void BatchedEngine::refresh_near() {
   near_row_start_.assign(1, 0);
   near_partner_.clear();
   near_slot_.clear();
-  near_reach_sq_.clear();
-  near_guard_sq_.clear();
-  near_meff_.clear();
-  near_spring_ratio_.clear();
-  near_radsum_.clear();
-  near_meff_gn_.clear();
-  near_damp_t_.clear();
+  near_constants_.clear();
   near_sx_.clear();
   near_sy_.clear();
   near_sz_.clear();
@@ -763,13 +755,9 @@ void BatchedEngine::refresh_near() {
       near_partner_.push_back(j);
       near_slot_.push_back(k);
       const double radsum = radius_[i] + radius_[j];
-      near_reach_sq_.push_back(radsum * radsum);
-      near_guard_sq_.push_back(overlap_guard_sq_ * radsum * radsum);
-      near_meff_.push_back(1.0 / (contact_inv_mass_[i] + contact_inv_mass_[j]));
-      near_spring_ratio_.push_back(near_meff_.back() * law_.gamma_t / law_.kt);  // the law's (meff gt) / kt
-      near_radsum_.push_back(radsum);
-      near_meff_gn_.push_back(near_meff_.back() * law_.gamma_n);
-      near_damp_t_.push_back(near_meff_.back() * law_.gamma_t);
+      const double meff = 1.0 / (contact_inv_mass_[i] + contact_inv_mass_[j]);
+      near_constants_.push_back({radsum, radsum * radsum, overlap_guard_sq_ * radsum * radsum, meff,
+                                 meff * law_.gamma_n, meff * law_.gamma_t, meff * law_.gamma_t / law_.kt});
       near_sx_.insert(near_sx_.end(), shear_x_.begin() + pk, shear_x_.begin() + pk + L);
       near_sy_.insert(near_sy_.end(), shear_y_.begin() + pk, shear_y_.begin() + pk + L);
       near_sz_.insert(near_sz_.end(), shear_z_.begin() + pk, shear_z_.begin() + pk + L);
@@ -801,8 +789,7 @@ bool BatchedEngine::compute_forces(bool drift_next) {
                        near_sx_.data(), near_sy_.data(), near_sz_.data(), scratch_.data(), overlap_flag_.data(),
                        box_.lx, box_.ly, overlap_guard_sq_, dt_, law_, vx_.data(), vy_.data(), vz_.data(),
                        wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), guard_sum_.data(),
-                       near_reach_sq_.data(), near_guard_sq_.data(), near_meff_.data(), near_spring_ratio_.data(), near_radsum_.data(), near_meff_gn_.data(),
-                       near_damp_t_.data(), drift_next, x_.data(),
+                       near_constants_.data(), drift_next, x_.data(),
                        y_.data(), z_.data(), build_x_.data(), build_y_.data(), build_z_.data(), worst_.data(),
                        fastest_.data(), row_scratch_.data(), row_touch_.data()};
   return lane_forces(args);

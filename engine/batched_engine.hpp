@@ -40,6 +40,19 @@ struct CacheLineAllocator {
   template <class U>
   bool operator==(const CacheLineAllocator<U>&) const { return true; }
 };
+// What the batched force kernel needs of a near pair that the lanes share,
+// each the portable kernel's or the law's own expression of r_i, r_j, the
+// masses and the law's parameters (so the same bits).
+struct NearPairConstants {
+  double radsum;        // r_i + r_j
+  double reach_sq;      // radsum^2: touching below it
+  double guard_sq;      // guard_sq radsum^2
+  double meff;          // 1 / (1/m_i + 1/m_j)
+  double meff_gn;       // m_eff gamma_n
+  double damp_t;        // m_eff gamma_t
+  double spring_ratio;  // m_eff gamma_t / k_t
+};
+
 // Per particle (or pair) and lane: element i * lanes + l.
 using LaneArray = std::vector<double, CacheLineAllocator<double>>;
 
@@ -144,8 +157,7 @@ class BatchedEngine {
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
   std::vector<std::uint8_t> near_flag_;  // per listed pair: near in some lane (refresh_near's scratch)
   LaneArray near_sx_, near_sy_, near_sz_;
-  std::vector<double> near_reach_sq_, near_guard_sq_, near_meff_, near_spring_ratio_;  // the pair's constants
-  std::vector<double> near_radsum_, near_meff_gn_, near_damp_t_;
+  std::vector<NearPairConstants> near_constants_;
   LaneArray row_scratch_;             // the AVX-512 force kernel's per-row scratch
   std::vector<std::uint8_t> row_touch_;
   std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound
