@@ -109,7 +109,7 @@ int main(int argc, char** argv) {
     const slipfork::Engine start = engine;
     struct Run {
       double seconds, cpu_seconds, integ, neigh, contacts;
-      std::int64_t builds;
+      std::int64_t builds, near_refreshes;
     };
     std::vector<Run> runs;
     std::vector<double> ts, xs, vxs;
@@ -118,6 +118,7 @@ int main(int argc, char** argv) {
       engine = start;
       const slipfork::PhaseTimes before = engine.times();
       const std::int64_t builds_before = engine.neighbours().builds();
+      const std::int64_t refreshes_before = engine.near_refreshes();
       ts.clear();
       xs.clear();
       vxs.clear();
@@ -146,7 +147,7 @@ int main(int argc, char** argv) {
       const slipfork::PhaseTimes& after = engine.times();
       runs.push_back({seconds, cpu_seconds, after.integration - before.integration,
                       after.neighbours - before.neighbours, after.contacts - before.contacts,
-                      engine.neighbours().builds() - builds_before});
+                      engine.neighbours().builds() - builds_before, engine.near_refreshes() - refreshes_before});
     }
     const Run best = *std::min_element(runs.begin(), runs.end(),
                                        [](const Run& a, const Run& b) { return a.seconds < b.seconds; });
@@ -168,6 +169,8 @@ int main(int argc, char** argv) {
     std::printf("slipfork_contacts_s %.4f %.1f%%\n", best.contacts, 100 * best.contacts / seconds);
     std::printf("slipfork_other_s %.4f %.1f%%\n", seconds - phases, 100 * (seconds - phases) / seconds);
     std::printf("neighbour_builds %lld\n", static_cast<long long>(best.builds));
+    // the near pairs (Engine): refreshes in the window (list builds refresh them too)
+    std::printf("near_refreshes %lld\n", static_cast<long long>(best.near_refreshes));
     {
       // listed pairs that touch at the end of the window: the rest cost only a distance
       const auto& row = engine.neighbours().row_start();
@@ -184,6 +187,7 @@ int main(int argc, char** argv) {
         }
       std::printf("neighbour_pairs %zu\n", engine.neighbours().pairs());
       std::printf("pairs_in_contact %zu\n", touching);
+      std::printf("near_pairs %zu\n", engine.near_pairs());
       std::printf("contacts_ns_per_listed_pair %.2f\n",
                   1e9 * best.contacts / static_cast<double>(window) / static_cast<double>(engine.neighbours().pairs()));
     }

@@ -102,9 +102,9 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
   dt_ = config.run.dt;
   skin_ = config.neighbour.skin;
   // Half the margin is the displacement that forces a refresh: small enough
-  // that few more than the touching pairs are near (1950 near for 2000
-  // touching of 5400 listed in the paper's scene, averaged over a run), large
-  // enough that a refresh (a pass over the whole list) is rare (every ~15
+  // that about half the listed pairs are near (2800 near, 2000 touching of
+  // 5427 listed in the paper's scene: bench_engine's near_pairs), large
+  // enough that a refresh (a pass over the whole list) is rare (every ~90
   // steps there). Measured best among 0.03 to 0.25 of the skin.
   near_margin_ = kNearMarginPerSkin * skin_;
   near_limit_ = 0.25 * near_margin_ * near_margin_;
