@@ -25,16 +25,16 @@ struct ForceArgs {
   int ng, width;
   const std::int32_t* row_start;
   const std::int32_t* partner;
-  const double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *radius, *contact_inv_mass;
-  double *fx, *fy, *fz, *tx, *ty, *tz, *sx, *sy, *sz;
+  double* body;  // the particles' blocks (LaneField)
+  const double *radius, *contact_inv_mass;
+  double* springs;  // per near pair, its x, y and z lines
   double* scratch;  // kScratchRows x width
   double* overlap;  // per lane: 1 when a touching pair came closer than the guard
   double lx, ly, guard_sq, dt;
   ContactParams law;
   // The second half kick of the grains, which the AVX-512 kernel does row by
-  // row as each grain's forces become final (the solo loop's operations):
-  // the velocities it updates, and per lane the guard's finiteness sum out.
-  double *kick_vx, *kick_vy, *kick_vz, *kick_wx, *kick_wy, *kick_wz;
+  // row as each grain's forces become final (the solo loop's operations),
+  // and per lane the guard's finiteness sum out.
   const double *inv_mass, *inv_inertia;
   double* guard_sum;
   const NearPairConstants* pair;  // per near pair
@@ -42,8 +42,6 @@ struct ForceArgs {
   // test and speed bound (lane_kick_of_width's first pass), right after the
   // second kick, when the caller runs another step
   bool drift_next;
-  double *drift_x, *drift_y, *drift_z;
-  const double *build_x, *build_y, *build_z;
   double *displacement, *fastest;
   // the AVX-512 kernel's per-row scratch: kRowScratch doubles and a touch
   // mask per pair of the longest row
@@ -61,23 +59,25 @@ enum Scratch { kDx, kDy, kDz, kRsq, kAfx, kAfy, kAfz, kAtx, kAty, kAtz, kScratch
 // every loop vectorises at full width with no remainder.
 template <int L>
 __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs& a) {
+  constexpr std::size_t S = kLaneFields * L;  // one particle's block
   const ContactParams law = a.law;
   const double dt = a.dt, lx = a.lx, ly = a.ly, hlx = 0.5 * a.lx, hly = 0.5 * a.ly;
-  const double* __restrict x = a.x;
-  const double* __restrict y = a.y;
-  const double* __restrict z = a.z;
-  const double* __restrict vx = a.vx;
-  const double* __restrict vy = a.vy;
-  const double* __restrict vz = a.vz;
-  const double* __restrict wx = a.wx;
-  const double* __restrict wy = a.wy;
-  const double* __restrict wz = a.wz;
-  double* __restrict fx = a.fx;
-  double* __restrict fy = a.fy;
-  double* __restrict fz = a.fz;
-  double* __restrict tx = a.tx;
-  double* __restrict ty = a.ty;
-  double* __restrict tz = a.tz;
+  // the fields' first lines: disjoint parts of the blocks
+  const double* __restrict x = a.body + kX * L;
+  const double* __restrict y = a.body + kY * L;
+  const double* __restrict z = a.body + kZ * L;
+  const double* __restrict vx = a.body + kVx * L;
+  const double* __restrict vy = a.body + kVy * L;
+  const double* __restrict vz = a.body + kVz * L;
+  const double* __restrict wx = a.body + kWx * L;
+  const double* __restrict wy = a.body + kWy * L;
+  const double* __restrict wz = a.body + kWz * L;
+  double* __restrict fx = a.body + kFx * L;
+  double* __restrict fy = a.body + kFy * L;
+  double* __restrict fz = a.body + kFz * L;
+  double* __restrict tx = a.body + kTx * L;
+  double* __restrict ty = a.body + kTy * L;
+  double* __restrict tz = a.body + kTz * L;
   double* __restrict overlap = a.overlap;
   double* __restrict row[kScratchRows];
   for (int r = 0; r < kScratchRows; ++r) row[r] = a.scratch + static_cast<std::size_t>(r) * L;
@@ -94,7 +94,7 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
   for (int i = 0; i < a.ng; ++i) {
     const double ri = a.radius[i];
     for (int l = 0; l < L; ++l) afx[l] = afy[l] = afz[l] = atx[l] = aty[l] = atz[l] = 0.0;
-    const std::size_t pi = static_cast<std::size_t>(i) * L;
+    const std::size_t pi = static_cast<std::size_t>(i) * S;
     for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
       const int j = a.partner[k];
       const double rj = a.radius[j];
@@ -102,16 +102,16 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
       const double reach_sq = radsum * radsum;
       const double guard = a.guard_sq * radsum * radsum;
       const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
-      const std::size_t pj = static_cast<std::size_t>(j) * L, pk = static_cast<std::size_t>(k) * L;
+      const std::size_t pj = static_cast<std::size_t>(j) * S, pk = static_cast<std::size_t>(k) * 3 * L;
       const double* __restrict xi = x + pi;
       const double* __restrict xj = x + pj;
       const double* __restrict yi = y + pi;
       const double* __restrict yj = y + pj;
       const double* __restrict zi = z + pi;
       const double* __restrict zj = z + pj;
-      double* __restrict sx = a.sx + pk;
-      double* __restrict sy = a.sy + pk;
-      double* __restrict sz = a.sz + pk;
+      double* __restrict sx = a.springs + pk;
+      double* __restrict sy = a.springs + pk + L;
+      double* __restrict sz = a.springs + pk + 2 * L;
       std::uint64_t touching = 0;  // 8 bytes like the doubles, so the loop vectorises at full width
 #pragma GCC ivdep
       for (int l = 0; l < L; ++l) {
@@ -171,8 +171,8 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
 // reads.
 struct KickArgs {
   int ng, width;
-  double *x, *y, *z, *vx, *vy, *vz, *wx, *wy, *wz, *fx, *fy, *fz, *tx, *ty, *tz;
-  const double *build_x, *build_y, *build_z, *inv_mass, *inv_inertia;
+  double* body;  // the particles' blocks (LaneField)
+  const double *inv_mass, *inv_inertia;
   double* displacement;  // out (first kick): largest squared displacement since the build, per lane
   double* guard_sum;     // out (second kick): the guard's finiteness sum, per lane
   double* fastest;   // out (first kick): the grains' largest squared speed after it, per lane
@@ -181,31 +181,32 @@ struct KickArgs {
 
 template <int L>
 __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a, bool first) {
+  constexpr std::size_t S = kLaneFields * L;
   const double dt = a.dt, hdt = 0.5 * a.dt;
-  double* __restrict x = a.x;
-  double* __restrict y = a.y;
-  double* __restrict z = a.z;
-  double* __restrict vx = a.vx;
-  double* __restrict vy = a.vy;
-  double* __restrict vz = a.vz;
-  double* __restrict wx = a.wx;
-  double* __restrict wy = a.wy;
-  double* __restrict wz = a.wz;
-  double* __restrict fx = a.fx;
-  double* __restrict fy = a.fy;
-  double* __restrict fz = a.fz;
-  double* __restrict tx = a.tx;
-  double* __restrict ty = a.ty;
-  double* __restrict tz = a.tz;
-  const double* __restrict bx = a.build_x;
-  const double* __restrict by = a.build_y;
-  const double* __restrict bz = a.build_z;
+  double* __restrict x = a.body + kX * L;
+  double* __restrict y = a.body + kY * L;
+  double* __restrict z = a.body + kZ * L;
+  double* __restrict vx = a.body + kVx * L;
+  double* __restrict vy = a.body + kVy * L;
+  double* __restrict vz = a.body + kVz * L;
+  double* __restrict wx = a.body + kWx * L;
+  double* __restrict wy = a.body + kWy * L;
+  double* __restrict wz = a.body + kWz * L;
+  double* __restrict fx = a.body + kFx * L;
+  double* __restrict fy = a.body + kFy * L;
+  double* __restrict fz = a.body + kFz * L;
+  double* __restrict tx = a.body + kTx * L;
+  double* __restrict ty = a.body + kTy * L;
+  double* __restrict tz = a.body + kTz * L;
+  const double* __restrict bx = a.body + kBuildX * L;
+  const double* __restrict by = a.body + kBuildY * L;
+  const double* __restrict bz = a.body + kBuildZ * L;
   double lane[L], fastest[L];
   for (int l = 0; l < L; ++l) lane[l] = fastest[l] = 0.0;
   for (int i = 0; i < a.ng; ++i) {
     const double dtfm = hdt * a.inv_mass[i];
     const double dtir = hdt * a.inv_inertia[i];
-    const std::size_t p = static_cast<std::size_t>(i) * L;
+    const std::size_t p = static_cast<std::size_t>(i) * S;
     if (first) {
 #pragma GCC ivdep
       for (int l = 0; l < L; ++l) {
@@ -266,6 +267,10 @@ SLIPFORK_AVX512 __m512d add_to(double* p, __m512d v) {
   _mm512_storeu_pd(p, sum);
   return sum;
 }
+// p[l] - q[l]
+SLIPFORK_AVX512 __m512d difference(const double* p, const double* q) {
+  return _mm512_sub_pd(_mm512_load_pd(p), _mm512_load_pd(q));
+}
 // v[l] + h[l] f[l]: a half kick of the velocities at v
 SLIPFORK_AVX512 __m512d half_kick(const double* v, __m512d h, __m512d f) {
   return _mm512_add_pd(_mm512_loadu_pd(v), _mm512_mul_pd(h, f));
@@ -277,6 +282,10 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
   // A local copy: the stores through its pointers cannot alias it, so its
   // fields need not be reloaded after each one.
   const ForceArgs a = args;
+  constexpr std::size_t S = kLaneFields * L;  // one particle's block
+  double* const body = a.body;
+  // field f of the particle whose block (and half) starts at p
+  auto at = [body](std::size_t p, int f) { return body + p + static_cast<std::size_t>(f) * L; };
   const avx512::LawConstants constants = avx512::law_constants(a.law, a.dt);
   const __m512d zero = constants.zero;
   const __m512d lx = _mm512_set1_pd(a.lx), hlx = _mm512_set1_pd(0.5 * a.lx), nhlx = _mm512_set1_pd(-(0.5 * a.lx));
@@ -289,39 +298,37 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
     for (int i = 0; i < a.ng; ++i) {
       const double ri = a.radius[i];
       const __m512d radi = _mm512_set1_pd(ri);
-      const std::size_t pi = static_cast<std::size_t>(i) * L + half;
-      const __m512d xi = _mm512_loadu_pd(a.x + pi), yi = _mm512_loadu_pd(a.y + pi), zi = _mm512_loadu_pd(a.z + pi);
+      const std::size_t pi = static_cast<std::size_t>(i) * S + half;
+      const __m512d xi = _mm512_load_pd(at(pi, kX)), yi = _mm512_load_pd(at(pi, kY)), zi = _mm512_load_pd(at(pi, kZ));
       __m512d afx = zero, afy = zero, afz = zero, atx = zero, aty = zero, atz = zero;
       // Two passes over the row: first every pair's geometry, with the
       // square roots and divisions of all its touching pairs issued back to
       // back (their latency overlaps), then the law of the touching ones.
       const int row0 = a.row_start[i], row_end = a.row_start[i + 1];
       for (int k = row0; k < row_end; ++k) {
-        const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * L + half;
-        const std::size_t pk = static_cast<std::size_t>(k) * L + half;
+        const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * S + half;
+        double* const spring = a.springs + static_cast<std::size_t>(k) * 3 * L + half;
         {  // the position of the partner a few pairs ahead: its lanes' lines are far apart and rarely cached
-          const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * L + half;
-          for (const double* base : {a.x, a.y, a.z}) _mm_prefetch(reinterpret_cast<const char*>(base + ahead), _MM_HINT_T0);
+          const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * S + half;
+          for (const int f : {kX, kY, kZ}) _mm_prefetch(reinterpret_cast<const char*>(at(ahead, f)), _MM_HINT_T0);
         }
-        const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_load_pd(a.x + pj)), lx, hlx, nhlx);
-        const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_load_pd(a.y + pj)), ly, hly, nhly);
-        const __m512d dz = _mm512_sub_pd(zi, _mm512_load_pd(a.z + pj));
+        const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_load_pd(at(pj, kX))), lx, hlx, nhlx);
+        const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_load_pd(at(pj, kY))), ly, hly, nhly);
+        const __m512d dz = _mm512_sub_pd(zi, _mm512_load_pd(at(pj, kZ)));
         const __m512d rsq =
             _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
         const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(a.pair[k].reach_sq), _CMP_NGE_UQ);
         double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
         a.row_touch[k - row0] = touch;
         if (touch == 0) {  // open in every lane: the springs are forgotten
-          _mm512_store_pd(a.sx + pk, zero);
-          _mm512_store_pd(a.sy + pk, zero);
-          _mm512_store_pd(a.sz + pk, zero);
+          for (int c = 0; c < 3; ++c) _mm512_store_pd(spring + c * L, zero);
           continue;
         }
         overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.pair[k].guard_sq), _CMP_LT_OQ);
         // the velocities the second pass reads of a touching partner (with
         // the positions' look-ahead: +6%; its forces too: no gain)
-        for (const double* base : {a.vx, a.vy, a.vz, a.wx, a.wy, a.wz})
-          _mm_prefetch(reinterpret_cast<const char*>(base + pj), _MM_HINT_T0);
+        for (const int f : {kVx, kVy, kVz, kWx, kWy, kWz})
+          _mm_prefetch(reinterpret_cast<const char*>(at(pj, f)), _MM_HINT_T0);
         const avx512::Distance d = avx512::distance(rsq);
         _mm512_store_pd(g, dx);
         _mm512_store_pd(g + 8, dy);
@@ -333,24 +340,23 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const __mmask8 touch = a.row_touch[k - row0];
         if (touch == 0) continue;
         const int j = a.partner[k];
-        const std::size_t pj = static_cast<std::size_t>(j) * L + half, pk = static_cast<std::size_t>(k) * L + half;
+        const std::size_t pj = static_cast<std::size_t>(j) * S + half;
+        double* const spring = a.springs + static_cast<std::size_t>(k) * 3 * L + half;
         const double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
-        __m512d s0 = _mm512_load_pd(a.sx + pk), s1 = _mm512_load_pd(a.sy + pk), s2 = _mm512_load_pd(a.sz + pk);
+        __m512d s0 = _mm512_load_pd(spring), s1 = _mm512_load_pd(spring + L), s2 = _mm512_load_pd(spring + 2 * L);
         const __m512d radj = _mm512_set1_pd(a.radius[j]);
         const NearPairConstants& p = a.pair[k];
         const avx512::PairConstants pair{_mm512_set1_pd(p.radsum), _mm512_set1_pd(p.meff_gn), _mm512_set1_pd(p.damp_t),
                                          _mm512_set1_pd(p.spring_ratio)};
         const avx512::Law8 c = avx512::contact_law8(
             constants, _mm512_load_pd(g), _mm512_load_pd(g + 8), _mm512_load_pd(g + 16),
-            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(p.meff),
-            _mm512_sub_pd(_mm512_load_pd(a.vx + pi), _mm512_load_pd(a.vx + pj)),
-            _mm512_sub_pd(_mm512_load_pd(a.vy + pi), _mm512_load_pd(a.vy + pj)),
-            _mm512_sub_pd(_mm512_load_pd(a.vz + pi), _mm512_load_pd(a.vz + pj)), _mm512_load_pd(a.wx + pi),
-            _mm512_load_pd(a.wy + pi), _mm512_load_pd(a.wz + pi), _mm512_load_pd(a.wx + pj),
-            _mm512_load_pd(a.wy + pj), _mm512_load_pd(a.wz + pj), s0, s1, s2, &pair);
-        _mm512_store_pd(a.sx + pk, _mm512_maskz_mov_pd(touch, s0));
-        _mm512_store_pd(a.sy + pk, _mm512_maskz_mov_pd(touch, s1));
-        _mm512_store_pd(a.sz + pk, _mm512_maskz_mov_pd(touch, s2));
+            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(p.meff), difference(at(pi, kVx), at(pj, kVx)),
+            difference(at(pi, kVy), at(pj, kVy)), difference(at(pi, kVz), at(pj, kVz)), _mm512_load_pd(at(pi, kWx)), _mm512_load_pd(at(pi, kWy)),
+            _mm512_load_pd(at(pi, kWz)), _mm512_load_pd(at(pj, kWx)), _mm512_load_pd(at(pj, kWy)),
+            _mm512_load_pd(at(pj, kWz)), s0, s1, s2, &pair);
+        _mm512_store_pd(spring, _mm512_maskz_mov_pd(touch, s0));
+        _mm512_store_pd(spring + L, _mm512_maskz_mov_pd(touch, s1));
+        _mm512_store_pd(spring + 2 * L, _mm512_maskz_mov_pd(touch, s2));
         afx = _mm512_mask_add_pd(afx, touch, afx, c.fx);
         afy = _mm512_mask_add_pd(afy, touch, afy, c.fy);
         afz = _mm512_mask_add_pd(afz, touch, afz, c.fz);
@@ -358,22 +364,22 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         aty = _mm512_mask_sub_pd(aty, touch, aty, _mm512_mul_pd(radi, c.ty));
         atz = _mm512_mask_sub_pd(atz, touch, atz, _mm512_mul_pd(radi, c.tz));
         // the partner's sums: f - c.f, t - r_j c.t where the pair touches
-        subtract_where(a.fx + pj, touch, c.fx);
-        subtract_where(a.fy + pj, touch, c.fy);
-        subtract_where(a.fz + pj, touch, c.fz);
-        subtract_where(a.tx + pj, touch, _mm512_mul_pd(radj, c.tx));
-        subtract_where(a.ty + pj, touch, _mm512_mul_pd(radj, c.ty));
-        subtract_where(a.tz + pj, touch, _mm512_mul_pd(radj, c.tz));
+        subtract_where(at(pj, kFx), touch, c.fx);
+        subtract_where(at(pj, kFy), touch, c.fy);
+        subtract_where(at(pj, kFz), touch, c.fz);
+        subtract_where(at(pj, kTx), touch, _mm512_mul_pd(radj, c.tx));
+        subtract_where(at(pj, kTy), touch, _mm512_mul_pd(radj, c.ty));
+        subtract_where(at(pj, kTz), touch, _mm512_mul_pd(radj, c.tz));
       }
       // Grain i's sums are final now: rows after i pair only grains above i.
       // So its second half kick (lane_kick_of_width's) runs here, on lines
       // still in cache, and nothing after this row reads grain i again.
-      const __m512d fx = add_to(a.fx + pi, afx), fy = add_to(a.fy + pi, afy), fz = add_to(a.fz + pi, afz);
-      const __m512d tx = add_to(a.tx + pi, atx), ty = add_to(a.ty + pi, aty), tz = add_to(a.tz + pi, atz);
+      const __m512d fx = add_to(at(pi, kFx), afx), fy = add_to(at(pi, kFy), afy), fz = add_to(at(pi, kFz), afz);
+      const __m512d tx = add_to(at(pi, kTx), atx), ty = add_to(at(pi, kTy), aty), tz = add_to(at(pi, kTz), atz);
       const __m512d dtfm = _mm512_set1_pd(hdt * a.inv_mass[i]), dtir = _mm512_set1_pd(hdt * a.inv_inertia[i]);
-      __m512d v[6] = {half_kick(a.kick_vx + pi, dtfm, fx), half_kick(a.kick_vy + pi, dtfm, fy),
-                      half_kick(a.kick_vz + pi, dtfm, fz), half_kick(a.kick_wx + pi, dtir, tx),
-                      half_kick(a.kick_wy + pi, dtir, ty), half_kick(a.kick_wz + pi, dtir, tz)};
+      __m512d v[6] = {half_kick(at(pi, kVx), dtfm, fx), half_kick(at(pi, kVy), dtfm, fy),
+                      half_kick(at(pi, kVz), dtfm, fz), half_kick(at(pi, kWx), dtir, tx),
+                      half_kick(at(pi, kWy), dtir, ty), half_kick(at(pi, kWz), dtir, tz)};
       __m512d sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(xi, v[0]), v[2]), v[3]);
       sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(_mm512_add_pd(sum, yi), zi), v[1]), v[4]), v[5]);
       guard_sum = _mm512_add_pd(guard_sum, sum);
@@ -383,13 +389,13 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const __m512d x = _mm512_add_pd(xi, _mm512_mul_pd(dt, v[0]));
         const __m512d y = _mm512_add_pd(yi, _mm512_mul_pd(dt, v[1]));
         const __m512d z = _mm512_add_pd(zi, _mm512_mul_pd(dt, v[2]));
-        _mm512_storeu_pd(a.drift_x + pi, x);
-        _mm512_storeu_pd(a.drift_y + pi, y);
-        _mm512_storeu_pd(a.drift_z + pi, z);
-        for (double* force : {a.fx, a.fy, a.fz, a.tx, a.ty, a.tz}) _mm512_storeu_pd(force + pi, zero);
-        const __m512d dx = _mm512_sub_pd(x, _mm512_loadu_pd(a.build_x + pi));
-        const __m512d dy = _mm512_sub_pd(y, _mm512_loadu_pd(a.build_y + pi));
-        const __m512d dz = _mm512_sub_pd(z, _mm512_loadu_pd(a.build_z + pi));
+        _mm512_store_pd(at(pi, kX), x);
+        _mm512_store_pd(at(pi, kY), y);
+        _mm512_store_pd(at(pi, kZ), z);
+        for (const int force : {kFx, kFy, kFz, kTx, kTy, kTz}) _mm512_store_pd(at(pi, force), zero);
+        const __m512d dx = _mm512_sub_pd(x, _mm512_load_pd(at(pi, kBuildX)));
+        const __m512d dy = _mm512_sub_pd(y, _mm512_load_pd(at(pi, kBuildY)));
+        const __m512d dz = _mm512_sub_pd(z, _mm512_load_pd(at(pi, kBuildZ)));
         // std::max(m, d) is max_pd(d, m): m where d is NaN, as the loop has it
         displacement = _mm512_max_pd(
             _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz)),
@@ -398,8 +404,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
                                               _mm512_mul_pd(v[2], v[2])),
                                 fastest);
       }
-      double* const velocity[6] = {a.kick_vx, a.kick_vy, a.kick_vz, a.kick_wx, a.kick_wy, a.kick_wz};
-      for (int c = 0; c < 6; ++c) _mm512_storeu_pd(velocity[c] + pi, v[c]);
+      for (int c = 0; c < 6; ++c) _mm512_store_pd(at(pi, kVx + c), v[c]);
     }
     _mm512_mask_storeu_pd(a.overlap + half, overlap, _mm512_set1_pd(1.0));
     _mm512_storeu_pd(a.guard_sum + half, guard_sum);
@@ -417,7 +422,7 @@ struct TopPlateArgs {
   int nt;
   const double *offset_x, *X, *Z, *VX, *VZ;  // per sphere; per lane
   double lx;
-  double *x, *z, *vx, *vz;  // the spheres' lanes
+  double* body;  // the first sphere's block
 };
 template <int L>
 __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs& a) {
@@ -425,13 +430,13 @@ __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs
   const double* __restrict Z = a.Z;
   const double* __restrict VX = a.VX;
   const double* __restrict VZ = a.VZ;
-  double* __restrict x = a.x;
-  double* __restrict z = a.z;
-  double* __restrict vx = a.vx;
-  double* __restrict vz = a.vz;
+  double* __restrict x = a.body + kX * L;
+  double* __restrict z = a.body + kZ * L;
+  double* __restrict vx = a.body + kVx * L;
+  double* __restrict vz = a.body + kVz * L;
   for (int k = 0; k < a.nt; ++k)
     for (int l = 0; l < L; ++l) {
-      const std::size_t u = static_cast<std::size_t>(k) * L + l;
+      const std::size_t u = static_cast<std::size_t>(k) * kLaneFields * L + l;
       x[u] = wrap_periodic(a.offset_x[k] + X[l], a.lx);
       z[u] = Z[l];
       vx[u] = VX[l];
@@ -444,21 +449,24 @@ __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs
 template <int L>
 __attribute__((always_inline)) inline void near_flags_of_width(int ng, const std::int32_t* row_start,
                                                                const std::int32_t* partner, const double* radius,
-                                                               double margin, const double* __restrict x,
-                                                               const double* __restrict y, const double* __restrict z,
+                                                               double margin, const double* __restrict body,
                                                                double lx, double ly, std::uint8_t* out) {
+  constexpr std::size_t S = kLaneFields * L;
+  const double* x = body + kX * L;
+  const double* y = body + kY * L;
+  const double* z = body + kZ * L;
   const double hlx = 0.5 * lx, hly = 0.5 * ly;
   for (int i = 0; i < ng; ++i)
     for (int k = row_start[i]; k < row_start[i + 1]; ++k) {
       const int j = partner[k];
       const double near = radius[i] + radius[j] + margin;
       const double near_sq = near * near;
-      const double* xi = x + static_cast<std::size_t>(i) * L;
-      const double* xj = x + static_cast<std::size_t>(j) * L;
-      const double* yi = y + static_cast<std::size_t>(i) * L;
-      const double* yj = y + static_cast<std::size_t>(j) * L;
-      const double* zi = z + static_cast<std::size_t>(i) * L;
-      const double* zj = z + static_cast<std::size_t>(j) * L;
+      const double* xi = x + static_cast<std::size_t>(i) * S;
+      const double* xj = x + static_cast<std::size_t>(j) * S;
+      const double* yi = y + static_cast<std::size_t>(i) * S;
+      const double* yj = y + static_cast<std::size_t>(j) * S;
+      const double* zi = z + static_cast<std::size_t>(i) * S;
+      const double* zj = z + static_cast<std::size_t>(j) * S;
       std::uint64_t any = 0;
       for (int l = 0; l < L; ++l) {
         const double dx = minimum_image(xi[l] - xj[l], lx, hlx);
@@ -475,23 +483,21 @@ SLIPFORK_KERNEL_BODY void place_top_16_body(const TopPlateArgs& a) { place_top_o
 SLIPFORK_ISA_DISPATCH(void, place_top_8, (const TopPlateArgs& a), (a))
 SLIPFORK_ISA_DISPATCH(void, place_top_16, (const TopPlateArgs& a), (a))
 SLIPFORK_KERNEL_BODY void near_flags_8_body(int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r,
-                                            double m, const double* x, const double* y, const double* z, double lx,
-                                            double ly, std::uint8_t* out) {
-  near_flags_of_width<8>(ng, rs, pt, r, m, x, y, z, lx, ly, out);
+                                            double m, const double* body, double lx, double ly, std::uint8_t* out) {
+  near_flags_of_width<8>(ng, rs, pt, r, m, body, lx, ly, out);
 }
 SLIPFORK_KERNEL_BODY void near_flags_16_body(int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r,
-                                             double m, const double* x, const double* y, const double* z, double lx,
-                                             double ly, std::uint8_t* out) {
-  near_flags_of_width<16>(ng, rs, pt, r, m, x, y, z, lx, ly, out);
+                                             double m, const double* body, double lx, double ly, std::uint8_t* out) {
+  near_flags_of_width<16>(ng, rs, pt, r, m, body, lx, ly, out);
 }
 SLIPFORK_ISA_DISPATCH(void, near_flags_8,
                       (int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r, double m,
-                       const double* x, const double* y, const double* z, double lx, double ly, std::uint8_t* out),
-                      (ng, rs, pt, r, m, x, y, z, lx, ly, out))
+                       const double* body, double lx, double ly, std::uint8_t* out),
+                      (ng, rs, pt, r, m, body, lx, ly, out))
 SLIPFORK_ISA_DISPATCH(void, near_flags_16,
                       (int ng, const std::int32_t* rs, const std::int32_t* pt, const double* r, double m,
-                       const double* x, const double* y, const double* z, double lx, double ly, std::uint8_t* out),
-                      (ng, rs, pt, r, m, x, y, z, lx, ly, out))
+                       const double* body, double lx, double ly, std::uint8_t* out),
+                      (ng, rs, pt, r, m, body, lx, ly, out))
 
 // One set of variants per width: the kernels inline into each, compiled for its ISA.
 SLIPFORK_KERNEL_BODY void lane_forces_8_body(const ForceArgs& a) { lane_forces_of_width<8>(a); }
@@ -521,7 +527,7 @@ void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, fi
 }  // namespace
 
 BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
-    : lanes_(lanes), width_(width_for(lanes)) {
+    : lanes_(lanes), width_(width_for(lanes)), stride_(static_cast<std::size_t>(kLaneFields) * width_for(lanes)) {
   if (lanes < 1 || lanes > kMaxLanes) throw std::invalid_argument("BatchedEngine takes 1 to 16 lanes");
   if (prototype.drive_velocity() != 0.0 || prototype.viscous_damping() != 0.0 || prototype.has_plate_forcing())
     throw std::invalid_argument("BatchedEngine copies a replica engine: drive stopped, no damping, no forcing");
@@ -556,34 +562,28 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   offset_y_ = plate.offset_y;
 
   const std::size_t L = static_cast<std::size_t>(width_);
+  body_.assign(static_cast<std::size_t>(n_) * stride_, 0.0);
+  double** const field[kLaneFields] = {&x_,  &y_,  &z_,  &vx_, &vy_, &vz_, &wx_,      &wy_,      &wz_,
+                                       &fx_, &fy_, &fz_, &tx_, &ty_, &tz_, &build_x_, &build_y_, &build_z_};
+  for (int f = 0; f < kLaneFields; ++f) *field[f] = body_.data() + static_cast<std::size_t>(f) * L;
+  // a particle's value in every lane of its block's line
+  auto spread_lanes = [&](const std::vector<double>& v, double* out) {
+    for (std::size_t i = 0; i < v.size(); ++i) std::fill_n(out + i * stride_, L, v[i]);
+  };
+  const std::vector<double>* const values[kLaneFields] = {
+      &p.x,  &p.y,  &p.z,  &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz, &p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz,
+      &prototype_state.build_x, &prototype_state.build_y, &prototype_state.build_z};
+  for (int f = 0; f < kLaneFields; ++f) spread_lanes(*values[f], *field[f]);
   auto spread = [L](const std::vector<double>& v, auto& out) {
     out.resize(v.size() * L);
     for (std::size_t i = 0; i < v.size(); ++i) std::fill_n(out.begin() + i * L, L, v[i]);
   };
-  spread(p.x, x_);
-  spread(p.y, y_);
-  spread(p.z, z_);
-  spread(p.vx, vx_);
-  spread(p.vy, vy_);
-  spread(p.vz, vz_);
-  spread(p.wx, wx_);
-  spread(p.wy, wy_);
-  spread(p.wz, wz_);
-  spread(p.fx, fx_);
-  spread(p.fy, fy_);
-  spread(p.fz, fz_);
-  spread(p.tx, tx_);
-  spread(p.ty, ty_);
-  spread(p.tz, tz_);
   image_x_.resize(ng_ * L);
   image_y_.resize(ng_ * L);
   for (int i = 0; i < ng_; ++i) {
     std::fill_n(image_x_.begin() + i * L, L, p.image_x[i]);
     std::fill_n(image_y_.begin() + i * L, L, p.image_y[i]);
   }
-  spread(prototype_state.build_x, build_x_);
-  spread(prototype_state.build_y, build_y_);
-  spread(prototype_state.build_z, build_z_);
   X_.assign(L, plate.X);
   Z_.assign(L, plate.Z);
   VX_.assign(L, plate.VX);
@@ -624,9 +624,8 @@ void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing) {
 }
 
 void BatchedEngine::place_top_plates() {
-  const std::size_t first = static_cast<std::size_t>(ng_ + nb_) * width_;
-  const TopPlateArgs args{nt_,     offset_x_.data(), X_.data(),   Z_.data(),   VX_.data(),  VZ_.data(),
-                          box_.lx, &x_[first],       &z_[first],  &vx_[first], &vz_[first]};
+  const TopPlateArgs args{nt_,        offset_x_.data(), X_.data(), Z_.data(), VX_.data(), VZ_.data(),
+                          box_.lx, &body_[at(ng_ + nb_, 0)]};
   (width_ == 8 ? place_top_8 : place_top_16)(args);
 }
 
@@ -643,8 +642,8 @@ void BatchedEngine::mark_rebuilds() {
 void BatchedEngine::rebuild_lane(int l) {
   for (int i = 0; i < ng_; ++i) {
     const std::size_t u = at(i, l);
-    wrap_counting_image(x_[u], image_x_[u], box_.lx);
-    wrap_counting_image(y_[u], image_y_[u], box_.ly);
+    wrap_counting_image(x_[u], image_x_[lane_at(i, l)], box_.lx);
+    wrap_counting_image(y_[u], image_y_[lane_at(i, l)], box_.ly);
     build_x_[u] = x_[u];
     build_y_[u] = y_[u];
     build_z_[u] = z_[u];
@@ -723,9 +722,10 @@ void BatchedEngine::store_near_springs() {
   const std::size_t L = static_cast<std::size_t>(width_);
   for (std::size_t e = 0; e < near_slot_.size(); ++e) {
     const std::size_t k = static_cast<std::size_t>(near_slot_[e]);
-    std::copy_n(near_sx_.begin() + e * L, L, shear_x_.begin() + k * L);
-    std::copy_n(near_sy_.begin() + e * L, L, shear_y_.begin() + k * L);
-    std::copy_n(near_sz_.begin() + e * L, L, shear_z_.begin() + k * L);
+    const auto springs = near_springs_.begin() + 3 * e * L;
+    std::copy_n(springs, L, shear_x_.begin() + k * L);
+    std::copy_n(springs + L, L, shear_y_.begin() + k * L);
+    std::copy_n(springs + 2 * L, L, shear_z_.begin() + k * L);
   }
 }
 
@@ -736,12 +736,10 @@ void BatchedEngine::refresh_near() {
   near_partner_.clear();
   near_slot_.clear();
   near_constants_.clear();
-  near_sx_.clear();
-  near_sy_.clear();
-  near_sz_.clear();
+  near_springs_.clear();
   near_flag_.resize(partner_.size());
   (width_ == 8 ? near_flags_8 : near_flags_16)(ng_, row_start_.data(), partner_.data(), radius_.data(), near_margin_,
-                                              x_.data(), y_.data(), z_.data(), box_.lx, box_.ly, near_flag_.data());
+                                              body_.data(), box_.lx, box_.ly, near_flag_.data());
   for (int i = 0; i < ng_; ++i) {
     for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
       const int j = partner_[k];
@@ -758,9 +756,8 @@ void BatchedEngine::refresh_near() {
       const double meff = 1.0 / (contact_inv_mass_[i] + contact_inv_mass_[j]);
       near_constants_.push_back({radsum, radsum * radsum, overlap_guard_sq_ * radsum * radsum, meff,
                                  meff * law_.gamma_n, meff * law_.gamma_t, meff * law_.gamma_t / law_.kt});
-      near_sx_.insert(near_sx_.end(), shear_x_.begin() + pk, shear_x_.begin() + pk + L);
-      near_sy_.insert(near_sy_.end(), shear_y_.begin() + pk, shear_y_.begin() + pk + L);
-      near_sz_.insert(near_sz_.end(), shear_z_.begin() + pk, shear_z_.begin() + pk + L);
+      for (const LaneArray* shear : {&shear_x_, &shear_y_, &shear_z_})
+        near_springs_.insert(near_springs_.end(), shear->begin() + pk, shear->begin() + pk + L);
     }
     near_row_start_.push_back(static_cast<std::int32_t>(near_partner_.size()));
   }
@@ -780,28 +777,40 @@ bool BatchedEngine::compute_forces(bool drift_next) {
   // The grains' forces were cleared by the first kick; of the plates', only
   // the top spheres' fx and fz are read (the plate's force), so only they
   // are cleared: the rest sum up unread.
-  const std::size_t top = static_cast<std::size_t>(ng_ + nb_) * width_;
-  for (auto* f : {&fx_, &fz_}) std::fill(f->begin() + top, f->end(), 0.0);
+  for (int i = ng_ + nb_; i < n_; ++i)
+    for (double* f : {fx_, fz_}) std::fill_n(f + at(i, 0), width_, 0.0);
   std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
-  const ForceArgs args{ng_, width_, near_row_start_.data(), near_partner_.data(), x_.data(), y_.data(), z_.data(), vx_.data(),
-                       vy_.data(), vz_.data(), wx_.data(), wy_.data(), wz_.data(), radius_.data(),
-                       contact_inv_mass_.data(), fx_.data(), fy_.data(), fz_.data(), tx_.data(), ty_.data(), tz_.data(),
-                       near_sx_.data(), near_sy_.data(), near_sz_.data(), scratch_.data(), overlap_flag_.data(),
-                       box_.lx, box_.ly, overlap_guard_sq_, dt_, law_, vx_.data(), vy_.data(), vz_.data(),
-                       wx_.data(), wy_.data(), wz_.data(), inv_mass_.data(), inv_inertia_.data(), guard_sum_.data(),
-                       near_constants_.data(), drift_next, x_.data(),
-                       y_.data(), z_.data(), build_x_.data(), build_y_.data(), build_z_.data(), worst_.data(),
-                       fastest_.data(), row_scratch_.data(), row_touch_.data()};
+  const ForceArgs args{ng_,
+                       width_,
+                       near_row_start_.data(),
+                       near_partner_.data(),
+                       body_.data(),
+                       radius_.data(),
+                       contact_inv_mass_.data(),
+                       near_springs_.data(),
+                       scratch_.data(),
+                       overlap_flag_.data(),
+                       box_.lx,
+                       box_.ly,
+                       overlap_guard_sq_,
+                       dt_,
+                       law_,
+                       inv_mass_.data(),
+                       inv_inertia_.data(),
+                       guard_sum_.data(),
+                       near_constants_.data(),
+                       drift_next,
+                       worst_.data(),
+                       fastest_.data(),
+                       row_scratch_.data(),
+                       row_touch_.data()};
   return lane_forces(args);
 }
 
 void BatchedEngine::advance(bool another) {
   const double dt = dt_, hdt = 0.5 * dt_;
-  const KickArgs kick{ng_,          width_,        x_.data(),       y_.data(),       z_.data(),
-                      vx_.data(),   vy_.data(),    vz_.data(),      wx_.data(),      wy_.data(),
-                      wz_.data(),   fx_.data(),    fy_.data(),      fz_.data(),      tx_.data(),
-                      ty_.data(),   tz_.data(),    build_x_.data(), build_y_.data(), build_z_.data(),
-                      inv_mass_.data(), inv_inertia_.data(), worst_.data(), guard_sum_.data(), fastest_.data(), dt};
+  const KickArgs kick{ng_,           width_,       body_.data(),     inv_mass_.data(), inv_inertia_.data(),
+                      worst_.data(), guard_sum_.data(), fastest_.data(), dt};
   if (!grains_drifted_) lane_kick(kick, true);
   grains_drifted_ = false;
   for (int l = 0; l < width_; ++l) {
@@ -880,14 +889,14 @@ void BatchedEngine::grain_columns(int l, std::vector<double>& heights, std::vect
   for (int i = 0; i < ng_; ++i) {
     const std::size_t u = at(i, l);
     heights[i] = z_[u] - bottom_height_;
-    x_unwrapped[i] = x_[u] + box_.lx * image_x_[u];
+    x_unwrapped[i] = x_[u] + box_.lx * image_x_[lane_at(i, l)];
   }
 }
 
 DynamicState BatchedEngine::capture(int l) const {
   DynamicState s;
   s.step = step_;
-  auto lane = [&](const LaneArray& v, std::vector<double>& out) {
+  auto lane = [&](const double* v, std::vector<double>& out) {
     out.resize(ng_);
     for (int i = 0; i < ng_; ++i) out[i] = v[at(i, l)];
   };
@@ -909,8 +918,8 @@ DynamicState BatchedEngine::capture(int l) const {
   s.image_x.resize(ng_);
   s.image_y.resize(ng_);
   for (int i = 0; i < ng_; ++i) {
-    s.image_x[i] = image_x_[at(i, l)];
-    s.image_y[i] = image_y_[at(i, l)];
+    s.image_x[i] = image_x_[lane_at(i, l)];
+    s.image_y[i] = image_y_[lane_at(i, l)];
   }
   s.X = X_[l];
   s.Z = Z_[l];
@@ -929,13 +938,14 @@ DynamicState BatchedEngine::capture(int l) const {
   // (all among the near pairs, which hold the springs)
   for (int i = 0; i < ng_; ++i)
     for (int e = near_row_start_[i]; e < near_row_start_[i + 1]; ++e) {
-      const std::size_t u = static_cast<std::size_t>(e) * width_ + l;
-      if (near_sx_[u] != 0.0 || near_sy_[u] != 0.0 || near_sz_[u] != 0.0) {
+      const double* spring = &near_springs_[static_cast<std::size_t>(e) * 3 * width_ + l];
+      const double sx = spring[0], sy = spring[width_], sz = spring[2 * width_];
+      if (sx != 0.0 || sy != 0.0 || sz != 0.0) {
         s.contact_i.push_back(i);
         s.contact_j.push_back(near_partner_[e]);
-        s.contact_sx.push_back(near_sx_[u]);
-        s.contact_sy.push_back(near_sy_[u]);
-        s.contact_sz.push_back(near_sz_[u]);
+        s.contact_sx.push_back(sx);
+        s.contact_sy.push_back(sy);
+        s.contact_sz.push_back(sz);
       }
     }
   s.rng = rng_;

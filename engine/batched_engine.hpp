@@ -1,7 +1,9 @@
 // A batch of replicas of one fork that share a time step, advanced together
-// as lanes of one engine. Arrays hold the lane index innermost (element
-// i * lanes + l), so one pair reads its lanes contiguously and the contact law
-// runs as vertical SIMD over lanes, with no gathers across them. One
+// as lanes of one engine. Arrays hold the lane index innermost, so one pair
+// reads its lanes contiguously and the contact law runs as vertical SIMD
+// over lanes, with no gathers across them; a particle's fields lie side by
+// side (one block of lines per particle), so a row streams one block and a
+// partner's lines are neighbours. One
 // neighbour list serves every lane; positions, plate, forcing and contact
 // history are per lane.
 //
@@ -56,6 +58,12 @@ struct NearPairConstants {
 // Per particle (or pair) and lane: element i * lanes + l.
 using LaneArray = std::vector<double, CacheLineAllocator<double>>;
 
+// The fields of a particle's block in the batched engine's lane arrays,
+// each one line of lanes: positions and velocities first (what a partner
+// reads), then forces and torques, then the build positions (grains only).
+enum LaneField { kX, kY, kZ, kVx, kVy, kVz, kWx, kWy, kWz, kFx, kFy, kFz, kTx, kTy, kTz, kBuildX, kBuildY, kBuildZ,
+                 kLaneFields };
+
 class BatchedEngine {
  public:
   // Lanes are padded to a width of 8 or 16 (the kernels are compiled for
@@ -67,6 +75,11 @@ class BatchedEngine {
   // `lanes` copies of `prototype`, a replica engine (drive stopped, no
   // viscous damping, no forcing of its own), from its current state.
   BatchedEngine(const Engine& prototype, int lanes);
+  // The field pointers point into body_: moving keeps them, a copy would not.
+  BatchedEngine(BatchedEngine&&) = default;
+  BatchedEngine& operator=(BatchedEngine&&) = default;
+  BatchedEngine(const BatchedEngine&) = delete;
+  BatchedEngine& operator=(const BatchedEngine&) = delete;
 
   int lanes() const { return lanes_; }
   // The extra plate force of one lane (a perturbation); lanes without one
@@ -112,9 +125,13 @@ class BatchedEngine {
   // step's first with its drift, when drift_next).
   bool compute_forces(bool drift_next);
   void check_guard();
-  std::size_t at(int particle, int lane) const { return static_cast<std::size_t>(particle) * width_ + lane; }
+  // Element (particle, lane) of a field of body_, and of a per-particle
+  // array of width_ lanes.
+  std::size_t at(int particle, int lane) const { return static_cast<std::size_t>(particle) * stride_ + lane; }
+  std::size_t lane_at(int particle, int lane) const { return static_cast<std::size_t>(particle) * width_ + lane; }
 
-  int lanes_, width_;  // requested, and padded to kLaneBlock
+  int lanes_, width_;  // requested, and padded to 8 or 16
+  std::size_t stride_;  // doubles per particle block: kLaneFields * width_
   int ng_, nb_, nt_, n_;
   PeriodicBox box_;
   ContactParams law_;
@@ -126,10 +143,12 @@ class BatchedEngine {
 
   // per particle, shared by the lanes
   std::vector<double> radius_, inv_mass_, inv_inertia_, contact_inv_mass_, offset_x_, offset_y_;
-  // per particle and lane
-  LaneArray x_, y_, z_, vx_, vy_, vz_, wx_, wy_, wz_, fx_, fy_, fz_, tx_, ty_, tz_;
-  std::vector<std::int32_t> image_x_, image_y_;
-  LaneArray build_x_, build_y_, build_z_;  // grains only
+  // per particle and lane: the blocks, and each field's first line in them
+  // (element at(i, l)); the build positions are the grains' only
+  LaneArray body_;
+  double *x_, *y_, *z_, *vx_, *vy_, *vz_, *wx_, *wy_, *wz_, *fx_, *fy_, *fz_, *tx_, *ty_, *tz_;
+  double *build_x_, *build_y_, *build_z_;
+  std::vector<std::int32_t> image_x_, image_y_;  // element lane_at(i, l)
   // per lane
   std::vector<double> X_, Z_, VX_, VZ_, FX_, FZ_, build_X_, build_Z_;
   std::vector<Engine::PlateForcing> forcing_;
@@ -156,7 +175,8 @@ class BatchedEngine {
   // dt, exceeds half the margin, and after every list build.
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
   std::vector<std::uint8_t> near_flag_;  // per listed pair: near in some lane (refresh_near's scratch)
-  LaneArray near_sx_, near_sy_, near_sz_;
+  // their springs: pair e's x, y and z lines side by side from e * 3 width_
+  LaneArray near_springs_;
   std::vector<NearPairConstants> near_constants_;
   LaneArray row_scratch_;             // the AVX-512 force kernel's per-row scratch
   std::vector<std::uint8_t> row_touch_;
