@@ -27,7 +27,7 @@ struct ForceArgs {
   const std::int32_t* partner;
   double* body;  // the particles' blocks (LaneField)
   const double *radius, *contact_inv_mass;
-  double* springs;  // per near pair, its x, y and z lines
+  double* pairs;  // the near pairs' blocks (NearPairConstant)
   double* scratch;  // kScratchRows x width
   double* overlap;  // per lane: 1 when a touching pair came closer than the guard
   double lx, ly, guard_sq, dt;
@@ -37,7 +37,6 @@ struct ForceArgs {
   // and per lane the guard's finiteness sum out.
   const double *inv_mass, *inv_inertia;
   double* guard_sum;
-  const NearPairConstants* pair;  // per near pair
   // drift_next: the next step's first half kick and drift too, with its skin
   // test and speed bound (lane_kick_of_width's first pass), right after the
   // second kick, when the caller runs another step
@@ -102,16 +101,16 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
       const double reach_sq = radsum * radsum;
       const double guard = a.guard_sq * radsum * radsum;
       const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
-      const std::size_t pj = static_cast<std::size_t>(j) * S, pk = static_cast<std::size_t>(k) * 3 * L;
+      const std::size_t pj = static_cast<std::size_t>(j) * S, pk = static_cast<std::size_t>(k) * (3 * L + kPairConstantLine);
       const double* __restrict xi = x + pi;
       const double* __restrict xj = x + pj;
       const double* __restrict yi = y + pi;
       const double* __restrict yj = y + pj;
       const double* __restrict zi = z + pi;
       const double* __restrict zj = z + pj;
-      double* __restrict sx = a.springs + pk;
-      double* __restrict sy = a.springs + pk + L;
-      double* __restrict sz = a.springs + pk + 2 * L;
+      double* __restrict sx = a.pairs + pk;
+      double* __restrict sy = a.pairs + pk + L;
+      double* __restrict sz = a.pairs + pk + 2 * L;
       std::uint64_t touching = 0;  // 8 bytes like the doubles, so the loop vectorises at full width
 #pragma GCC ivdep
       for (int l = 0; l < L; ++l) {
@@ -283,6 +282,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
   // fields need not be reloaded after each one.
   const ForceArgs a = args;
   constexpr std::size_t S = kLaneFields * L;  // one particle's block
+  constexpr std::size_t P = 3 * L + kPairConstantLine;  // one near pair's
   double* const body = a.body;
   // field f of the particle whose block (and half) starts at p
   auto at = [body](std::size_t p, int f) { return body + p + static_cast<std::size_t>(f) * L; };
@@ -307,7 +307,8 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
       const int row0 = a.row_start[i], row_end = a.row_start[i + 1];
       for (int k = row0; k < row_end; ++k) {
         const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * S + half;
-        double* const spring = a.springs + static_cast<std::size_t>(k) * 3 * L + half;
+        double* const spring = a.pairs + static_cast<std::size_t>(k) * P + half;
+        const double* const shared = a.pairs + static_cast<std::size_t>(k) * P + 3 * L;
         {  // the position of the partner a few pairs ahead: its lanes' lines are far apart and rarely cached
           const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * S + half;
           for (const int f : {kX, kY, kZ}) _mm_prefetch(reinterpret_cast<const char*>(at(ahead, f)), _MM_HINT_T0);
@@ -317,14 +318,14 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const __m512d dz = _mm512_sub_pd(zi, _mm512_load_pd(at(pj, kZ)));
         const __m512d rsq =
             _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)), _mm512_mul_pd(dz, dz));
-        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(a.pair[k].reach_sq), _CMP_NGE_UQ);
+        const __mmask8 touch = _mm512_cmp_pd_mask(rsq, _mm512_set1_pd(shared[kReachSq]), _CMP_NGE_UQ);
         double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
         a.row_touch[k - row0] = touch;
         if (touch == 0) {  // open in every lane: the springs are forgotten
           for (int c = 0; c < 3; ++c) _mm512_store_pd(spring + c * L, zero);
           continue;
         }
-        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(a.pair[k].guard_sq), _CMP_LT_OQ);
+        overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(shared[kGuardSq]), _CMP_LT_OQ);
         // the velocities the second pass reads of a touching partner (with
         // the positions' look-ahead: +6%; its forces too: no gain)
         for (const int f : {kVx, kVy, kVz, kWx, kWy, kWz})
@@ -341,16 +342,16 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         if (touch == 0) continue;
         const int j = a.partner[k];
         const std::size_t pj = static_cast<std::size_t>(j) * S + half;
-        double* const spring = a.springs + static_cast<std::size_t>(k) * 3 * L + half;
+        double* const spring = a.pairs + static_cast<std::size_t>(k) * P + half;
+        const double* const shared = a.pairs + static_cast<std::size_t>(k) * P + 3 * L;
         const double* g = a.row_scratch + static_cast<std::size_t>(k - row0) * kRowScratch;
         __m512d s0 = _mm512_load_pd(spring), s1 = _mm512_load_pd(spring + L), s2 = _mm512_load_pd(spring + 2 * L);
         const __m512d radj = _mm512_set1_pd(a.radius[j]);
-        const NearPairConstants& p = a.pair[k];
-        const avx512::PairConstants pair{_mm512_set1_pd(p.radsum), _mm512_set1_pd(p.meff_gn), _mm512_set1_pd(p.damp_t),
-                                         _mm512_set1_pd(p.spring_ratio)};
+        const avx512::PairConstants pair{_mm512_set1_pd(shared[kRadsum]), _mm512_set1_pd(shared[kMeffGn]),
+                                         _mm512_set1_pd(shared[kDampT]), _mm512_set1_pd(shared[kSpringRatio])};
         const avx512::Law8 c = avx512::contact_law8(
             constants, _mm512_load_pd(g), _mm512_load_pd(g + 8), _mm512_load_pd(g + 16),
-            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(p.meff), difference(at(pi, kVx), at(pj, kVx)),
+            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(shared[kMeff]), difference(at(pi, kVx), at(pj, kVx)),
             difference(at(pi, kVy), at(pj, kVy)), difference(at(pi, kVz), at(pj, kVz)), _mm512_load_pd(at(pi, kWx)), _mm512_load_pd(at(pi, kWy)),
             _mm512_load_pd(at(pi, kWz)), _mm512_load_pd(at(pj, kWx)), _mm512_load_pd(at(pj, kWy)),
             _mm512_load_pd(at(pj, kWz)), s0, s1, s2, &pair);
@@ -527,7 +528,8 @@ void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, fi
 }  // namespace
 
 BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
-    : lanes_(lanes), width_(width_for(lanes)), stride_(static_cast<std::size_t>(kLaneFields) * width_for(lanes)) {
+    : lanes_(lanes), width_(width_for(lanes)), stride_(static_cast<std::size_t>(kLaneFields) * width_for(lanes)),
+      pair_stride_(3 * static_cast<std::size_t>(width_for(lanes)) + kPairConstantLine) {
   if (lanes < 1 || lanes > kMaxLanes) throw std::invalid_argument("BatchedEngine takes 1 to 16 lanes");
   if (prototype.drive_velocity() != 0.0 || prototype.viscous_damping() != 0.0 || prototype.has_plate_forcing())
     throw std::invalid_argument("BatchedEngine copies a replica engine: drive stopped, no damping, no forcing");
@@ -722,7 +724,7 @@ void BatchedEngine::store_near_springs() {
   const std::size_t L = static_cast<std::size_t>(width_);
   for (std::size_t e = 0; e < near_slot_.size(); ++e) {
     const std::size_t k = static_cast<std::size_t>(near_slot_[e]);
-    const auto springs = near_springs_.begin() + 3 * e * L;
+    const auto springs = near_blocks_.begin() + e * pair_stride_;
     std::copy_n(springs, L, shear_x_.begin() + k * L);
     std::copy_n(springs + L, L, shear_y_.begin() + k * L);
     std::copy_n(springs + 2 * L, L, shear_z_.begin() + k * L);
@@ -735,8 +737,7 @@ void BatchedEngine::refresh_near() {
   near_row_start_.assign(1, 0);
   near_partner_.clear();
   near_slot_.clear();
-  near_constants_.clear();
-  near_springs_.clear();
+  near_blocks_.clear();
   near_flag_.resize(partner_.size());
   (width_ == 8 ? near_flags_8 : near_flags_16)(ng_, row_start_.data(), partner_.data(), radius_.data(), near_margin_,
                                               body_.data(), box_.lx, box_.ly, near_flag_.data());
@@ -754,10 +755,11 @@ void BatchedEngine::refresh_near() {
       near_slot_.push_back(k);
       const double radsum = radius_[i] + radius_[j];
       const double meff = 1.0 / (contact_inv_mass_[i] + contact_inv_mass_[j]);
-      near_constants_.push_back({radsum, radsum * radsum, overlap_guard_sq_ * radsum * radsum, meff,
-                                 meff * law_.gamma_n, meff * law_.gamma_t, meff * law_.gamma_t / law_.kt});
       for (const LaneArray* shear : {&shear_x_, &shear_y_, &shear_z_})
-        near_springs_.insert(near_springs_.end(), shear->begin() + pk, shear->begin() + pk + L);
+        near_blocks_.insert(near_blocks_.end(), shear->begin() + pk, shear->begin() + pk + L);
+      const double shared[kPairConstantLine] = {radsum, radsum * radsum, overlap_guard_sq_ * radsum * radsum, meff,
+                                                meff * law_.gamma_n, meff * law_.gamma_t, meff * law_.gamma_t / law_.kt, 0.0};
+      near_blocks_.insert(near_blocks_.end(), shared, shared + kPairConstantLine);
     }
     near_row_start_.push_back(static_cast<std::int32_t>(near_partner_.size()));
   }
@@ -787,7 +789,7 @@ bool BatchedEngine::compute_forces(bool drift_next) {
                        body_.data(),
                        radius_.data(),
                        contact_inv_mass_.data(),
-                       near_springs_.data(),
+                       near_blocks_.data(),
                        scratch_.data(),
                        overlap_flag_.data(),
                        box_.lx,
@@ -798,7 +800,6 @@ bool BatchedEngine::compute_forces(bool drift_next) {
                        inv_mass_.data(),
                        inv_inertia_.data(),
                        guard_sum_.data(),
-                       near_constants_.data(),
                        drift_next,
                        worst_.data(),
                        fastest_.data(),
@@ -938,7 +939,7 @@ DynamicState BatchedEngine::capture(int l) const {
   // (all among the near pairs, which hold the springs)
   for (int i = 0; i < ng_; ++i)
     for (int e = near_row_start_[i]; e < near_row_start_[i + 1]; ++e) {
-      const double* spring = &near_springs_[static_cast<std::size_t>(e) * 3 * width_ + l];
+      const double* spring = &near_blocks_[static_cast<std::size_t>(e) * pair_stride_ + l];
       const double sx = spring[0], sy = spring[width_], sz = spring[2 * width_];
       if (sx != 0.0 || sy != 0.0 || sz != 0.0) {
         s.contact_i.push_back(i);

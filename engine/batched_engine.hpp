@@ -42,17 +42,19 @@ struct CacheLineAllocator {
   template <class U>
   bool operator==(const CacheLineAllocator<U>&) const { return true; }
 };
-// What the batched force kernel needs of a near pair that the lanes share,
-// each the portable kernel's or the law's own expression of r_i, r_j, the
-// masses and the law's parameters (so the same bits).
-struct NearPairConstants {
-  double radsum;        // r_i + r_j
-  double reach_sq;      // radsum^2: touching below it
-  double guard_sq;      // guard_sq radsum^2
-  double meff;          // 1 / (1/m_i + 1/m_j)
-  double meff_gn;       // m_eff gamma_n
-  double damp_t;        // m_eff gamma_t
-  double spring_ratio;  // m_eff gamma_t / k_t
+// A near pair's block in the batched engine: its springs' x, y and z lines
+// of lanes, then one line of what the force kernel needs of the pair that
+// the lanes share, each the portable kernel's or the law's own expression of
+// r_i, r_j, the masses and the law's parameters (so the same bits):
+enum NearPairConstant {
+  kRadsum,       // r_i + r_j
+  kReachSq,      // radsum^2: touching below it
+  kGuardSq,      // guard_sq radsum^2
+  kMeff,         // 1 / (1/m_i + 1/m_j)
+  kMeffGn,       // m_eff gamma_n
+  kDampT,        // m_eff gamma_t
+  kSpringRatio,  // m_eff gamma_t / k_t
+  kPairConstantLine = 8
 };
 
 // Per particle (or pair) and lane: element i * lanes + l.
@@ -132,6 +134,7 @@ class BatchedEngine {
 
   int lanes_, width_;  // requested, and padded to 8 or 16
   std::size_t stride_;  // doubles per particle block: kLaneFields * width_
+  std::size_t pair_stride_;  // doubles per near pair block: 3 width_ + kPairConstantLine
   int ng_, nb_, nt_, n_;
   PeriodicBox box_;
   ContactParams law_;
@@ -175,9 +178,8 @@ class BatchedEngine {
   // dt, exceeds half the margin, and after every list build.
   std::vector<std::int32_t> near_row_start_, near_partner_, near_slot_;
   std::vector<std::uint8_t> near_flag_;  // per listed pair: near in some lane (refresh_near's scratch)
-  // their springs: pair e's x, y and z lines side by side from e * 3 width_
-  LaneArray near_springs_;
-  std::vector<NearPairConstants> near_constants_;
+  // their blocks (NearPairConstant), pair e's from e * pair_stride_
+  LaneArray near_blocks_;
   LaneArray row_scratch_;             // the AVX-512 force kernel's per-row scratch
   std::vector<std::uint8_t> row_touch_;
   std::vector<double> fastest_, travel_;  // per lane: squared speed of the last kick; the bound
