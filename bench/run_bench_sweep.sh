@@ -5,8 +5,10 @@
 #
 #   bench/run_bench_sweep.sh [BUILD_DIR]        (default: build)
 #
-# Environment: RANKS="1 2 3" (the rank counts timed), DEMO=0 skips the demo (2-2.5 min here),
-# SKIP_BUILD=1 uses BUILD_DIR as it is, WORK=DIR (default BUILD_DIR/bench_sweep; wiped first).
+# Environment: RANKS="1 2 3" (the rank counts timed), REPEAT=3 (runs per P, interleaved over the
+# rank counts, the fastest counts: other work on the shared machine falls on every P alike),
+# DEMO=0 skips the demo (about 20 s here), SKIP_BUILD=1 uses BUILD_DIR as it is, WORK=DIR
+# (default BUILD_DIR/bench_sweep; wiped first).
 #
 # What is timed: only the sweep over an existing trajectory. A small scene (200 grains, so
 # W ~ 3, drive.vd = 0.1 so large slips come every ~Lx / v_d = 200) is driven once to t = 1500
@@ -91,10 +93,14 @@ beta = 0.2
 file = "results.h5"
 EOF
 
-echo "== sweep, one fresh directory per P"
+repeat=${REPEAT:-3}
+[[ "$repeat" =~ ^[1-9][0-9]*$ ]] || { echo "REPEAT: expected a positive integer, got '$repeat'" >&2; exit 2; }
+echo "== sweep, one fresh directory per P and run ($repeat runs per P, interleaved; the fastest counts)"
 declare -A wall tasks replicas cpu
+for run in $(seq "$repeat"); do
 for p in $ranks_list; do
   dir=$work/P$p
+  [[ $run = 1 ]] || dir=$work/P$p.run$run
   mkdir -p "$dir"
   cp -r "$work/trajectory/traj.h5" "$work/trajectory/traj.h5.seg" "$work/trajectory/job.toml" "$dir/"  # the trajectory is traj.h5 and its segments
   if [[ $p = 1 ]]; then cmd=("$exe" sweep job.toml)
@@ -102,17 +108,27 @@ for p in $ranks_list; do
   t0=$(now)
   (cd "$dir" && /usr/bin/time -f '%U %S' -o cpu.txt "${cmd[@]}" >table.csv 2>sweep.log)
   t1=$(now)
-  wall[$p]=$(echo "$t1 - $t0" | bc -l)
-  cpu[$p]=$(awk '{ print $1 + $2 }' "$dir/cpu.txt")
+  this_wall=$(echo "$t1 - $t0" | bc -l)
+  this_cpu=$(awk '{ print $1 + $2 }' "$dir/cpu.txt")
+  if [[ -z "${wall[$p]:-}" ]] || (( $(echo "$this_wall < ${wall[$p]}" | bc -l) )); then
+    wall[$p]=$this_wall
+    cpu[$p]=$this_cpu
+  fi
   (cd "$dir" && "$exe" status results.h5 >status.txt && "$exe" table results.h5 --curves >curves.csv)
   tasks[$p]=$(sed -n 's/^tasks (fork times) done: \([0-9]*\) of.*/\1/p' "$dir/status.txt")
   replicas[$p]=$(sed -n 's/^replicas done: \([0-9]*\) of.*/\1/p' "$dir/status.txt")
   failed=$(sed -n 's/^failed tasks: //p' "$dir/status.txt")
   [[ $failed = 0 ]] || { echo "P=$p: $failed failed tasks" >&2; cat "$dir/status.txt" >&2; exit 1; }
   cmp -s "$dir/traj.h5" "$work/trajectory/traj.h5" || { echo "P=$p changed the trajectory file" >&2; exit 1; }
-  printf 'P=%s: %s  ->  %.2f s wall, %s tasks, %s replicas, %.1f s CPU (all ranks; mpirun included)\n' \
-    "$p" "${cmd[*]}" "${wall[$p]}" "${tasks[$p]}" "${replicas[$p]}" "${cpu[$p]}"
+  printf 'P=%s run %s: %s  ->  %.2f s wall, %s tasks, %s replicas, %.1f s CPU (all ranks; mpirun included)\n' \
+    "$p" "$run" "${cmd[*]}" "$this_wall" "${tasks[$p]}" "${replicas[$p]}" "$this_cpu"
   grep 'replica steps/s' "$dir/sweep.log" | tail -1 | sed 's/^/      last progress line: /'
+  if [[ $run != 1 ]]; then  # every run gives the same tables
+    for f in table.csv curves.csv; do
+      cmp -s "$work/P$p/$f" "$dir/$f" || { echo "DIFFER: P$p/$f vs $dir/$f" >&2; exit 1; }
+    done
+  fi
+done
 done
 
 echo "== rates"
@@ -125,7 +141,7 @@ for p in $ranks_list; do
   printf '%-3s %-8s %-8.2f %-8s %-10.3f %-14.3f %-14.3f\n' "$p" "$workers" "${wall[$p]}" "${tasks[$p]}" "$rate" \
     "$(echo "$rate / ($p * $base)" | bc -l)" "$(echo "$rate / ($workers * $base)" | bc -l)"
 done
-echo "(efficiencies relative to P=$first; replica work per task is the same at every P)"
+echo "(the fastest of $repeat runs per P; efficiencies relative to P=$first; replica work per task is the same at every P)"
 
 echo "== tables across P"
 ok=1
@@ -135,7 +151,7 @@ for p in $ranks_list; do
   done
 done
 if [[ $ok = 1 ]]; then
-  echo "advance-time table and response curves byte-identical at P = $ranks_list ($(wc -l <"$work/P$first/table.csv") and $(wc -l <"$work/P$first/curves.csv") lines)"
+  echo "advance-time table and response curves byte-identical at P = $ranks_list and over the $repeat runs of each ($(wc -l <"$work/P$first/table.csv") and $(wc -l <"$work/P$first/curves.csv") lines)"
 fi
 echo "advance-time table (P=$first):"
 cat "$work/P$first/table.csv"
@@ -156,4 +172,4 @@ if [[ "${DEMO:-1}" = 1 ]]; then
 fi
 
 [[ $ok = 1 ]] || { echo "tables differ across P" >&2; exit 1; }
-echo "== reproduce: RANKS=\"$ranks_list\" DEMO=${DEMO:-1} bash bench/run_bench_sweep.sh ${1:-build}   (all files under $work)"
+echo "== reproduce: RANKS=\"$ranks_list\" REPEAT=$repeat DEMO=${DEMO:-1} bash bench/run_bench_sweep.sh ${1:-build}   (all files under $work)"

@@ -309,7 +309,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * S + half;
         double* const spring = a.pairs + static_cast<std::size_t>(k) * P + half;
         const double* const shared = a.pairs + static_cast<std::size_t>(k) * P + 3 * L;
-        {  // the position of the partner a few pairs ahead: its lanes' lines are far apart and rarely cached
+        {  // the position of the partner a few pairs ahead: its block is rarely cached
           const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * S + half;
           for (const int f : {kX, kY, kZ}) _mm_prefetch(reinterpret_cast<const char*>(at(ahead, f)), _MM_HINT_T0);
         }

@@ -1,11 +1,12 @@
 // A batch of replicas of one fork that share a time step, advanced together
 // as lanes of one engine. Arrays hold the lane index innermost, so one pair
 // reads its lanes contiguously and the contact law runs as vertical SIMD
-// over lanes, with no gathers across them; a particle's fields lie side by
-// side (one block of lines per particle), so a row streams one block and a
-// partner's lines are neighbours. One
-// neighbour list serves every lane; positions, plate, forcing and contact
-// history are per lane.
+// over lanes, with no gathers across them. A particle's fields lie side by
+// side (one block of lines per particle), and so do a near pair's springs
+// and constants: a row streams two blocks, a partner is one block (measured:
+// batched_vs_solo 3.2, against 2.9 with one array per field). One neighbour
+// list serves every lane; positions, plate, forcing and contact history are
+// per lane.
 //
 // Each lane equals the same replica run alone (Engine) bit for bit:
 //  - every lane keeps the solo engine's own rebuild schedule (its own build
@@ -57,7 +58,8 @@ enum NearPairConstant {
   kPairConstantLine = 8
 };
 
-// Per particle (or pair) and lane: element i * lanes + l.
+// Lanes innermost: element i * width + l of a per-particle or per-pair array
+// (the blocks below hold several such lines per particle or pair).
 using LaneArray = std::vector<double, CacheLineAllocator<double>>;
 
 // The fields of a particle's block in the batched engine's lane arrays,
