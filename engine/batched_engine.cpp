@@ -26,11 +26,11 @@ struct ForceArgs {
   const std::int32_t* row_start;
   const std::int32_t* partner;
   double* body;  // the particles' blocks (LaneField)
-  const double *radius, *contact_inv_mass;
+  const double* radius;
   double* pairs;  // the near pairs' blocks (NearPairConstant)
   double* scratch;  // kScratchRows x width
   double* overlap;  // per lane: 1 when a touching pair came closer than the guard
-  double lx, ly, guard_sq, dt;
+  double lx, ly, dt;
   ContactParams law;
   // The second half kick of the grains, which the AVX-512 kernel does row by
   // row as each grain's forces become final (the solo loop's operations),
@@ -58,7 +58,7 @@ enum Scratch { kDx, kDy, kDz, kRsq, kAfx, kAfy, kAfz, kAtx, kAty, kAtz, kScratch
 // every loop vectorises at full width with no remainder.
 template <int L>
 __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs& a) {
-  constexpr std::size_t S = kLaneFields * L;  // one particle's block
+  constexpr std::size_t S = particle_block(L), P = pair_block(L);
   const ContactParams law = a.law;
   const double dt = a.dt, lx = a.lx, ly = a.ly, hlx = 0.5 * a.lx, hly = 0.5 * a.ly;
   // the fields' first lines: disjoint parts of the blocks
@@ -97,11 +97,9 @@ __attribute__((always_inline)) inline void lane_forces_of_width(const ForceArgs&
     for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
       const int j = a.partner[k];
       const double rj = a.radius[j];
-      const double radsum = ri + rj;
-      const double reach_sq = radsum * radsum;
-      const double guard = a.guard_sq * radsum * radsum;
-      const double meff = 1.0 / (a.contact_inv_mass[i] + a.contact_inv_mass[j]);
-      const std::size_t pj = static_cast<std::size_t>(j) * S, pk = static_cast<std::size_t>(k) * (3 * L + kPairConstantLine);
+      const std::size_t pj = static_cast<std::size_t>(j) * S, pk = static_cast<std::size_t>(k) * P;
+      const double* shared = a.pairs + pk + 3 * L;
+      const double reach_sq = shared[kReachSq], guard = shared[kGuardSq], meff = shared[kMeff];
       const double* __restrict xi = x + pi;
       const double* __restrict xj = x + pj;
       const double* __restrict yi = y + pi;
@@ -180,7 +178,7 @@ struct KickArgs {
 
 template <int L>
 __attribute__((always_inline)) inline void lane_kick_of_width(const KickArgs& a, bool first) {
-  constexpr std::size_t S = kLaneFields * L;
+  constexpr std::size_t S = particle_block(L);
   const double dt = a.dt, hdt = 0.5 * a.dt;
   double* __restrict x = a.body + kX * L;
   double* __restrict y = a.body + kY * L;
@@ -281,8 +279,7 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
   // A local copy: the stores through its pointers cannot alias it, so its
   // fields need not be reloaded after each one.
   const ForceArgs a = args;
-  constexpr std::size_t S = kLaneFields * L;  // one particle's block
-  constexpr std::size_t P = 3 * L + kPairConstantLine;  // one near pair's
+  constexpr std::size_t S = particle_block(L), P = pair_block(L);
   double* const body = a.body;
   // field f of the particle whose block (and half) starts at p
   auto at = [body](std::size_t p, int f) { return body + p + static_cast<std::size_t>(f) * L; };
@@ -437,7 +434,7 @@ __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs
   double* __restrict vz = a.body + kVz * L;
   for (int k = 0; k < a.nt; ++k)
     for (int l = 0; l < L; ++l) {
-      const std::size_t u = static_cast<std::size_t>(k) * kLaneFields * L + l;
+      const std::size_t u = static_cast<std::size_t>(k) * particle_block(L) + l;
       x[u] = wrap_periodic(a.offset_x[k] + X[l], a.lx);
       z[u] = Z[l];
       vx[u] = VX[l];
@@ -452,7 +449,7 @@ __attribute__((always_inline)) inline void near_flags_of_width(int ng, const std
                                                                const std::int32_t* partner, const double* radius,
                                                                double margin, const double* __restrict body,
                                                                double lx, double ly, std::uint8_t* out) {
-  constexpr std::size_t S = kLaneFields * L;
+  constexpr std::size_t S = particle_block(L);
   const double* x = body + kX * L;
   const double* y = body + kY * L;
   const double* z = body + kZ * L;
@@ -528,8 +525,8 @@ void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, fi
 }  // namespace
 
 BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
-    : lanes_(lanes), width_(width_for(lanes)), stride_(static_cast<std::size_t>(kLaneFields) * width_for(lanes)),
-      pair_stride_(3 * static_cast<std::size_t>(width_for(lanes)) + kPairConstantLine) {
+    : lanes_(lanes), width_(width_for(lanes)), stride_(particle_block(width_)),
+      pair_stride_(pair_block(width_)) {
   if (lanes < 1 || lanes > kMaxLanes) throw std::invalid_argument("BatchedEngine takes 1 to 16 lanes");
   if (prototype.drive_velocity() != 0.0 || prototype.viscous_damping() != 0.0 || prototype.has_plate_forcing())
     throw std::invalid_argument("BatchedEngine copies a replica engine: drive stopped, no damping, no forcing");
@@ -788,13 +785,11 @@ bool BatchedEngine::compute_forces(bool drift_next) {
                        near_partner_.data(),
                        body_.data(),
                        radius_.data(),
-                       contact_inv_mass_.data(),
                        near_blocks_.data(),
                        scratch_.data(),
                        overlap_flag_.data(),
                        box_.lx,
                        box_.ly,
-                       overlap_guard_sq_,
                        dt_,
                        law_,
                        inv_mass_.data(),

@@ -57,6 +57,8 @@ enum NearPairConstant {
   kSpringRatio,  // m_eff gamma_t / k_t
   kPairConstantLine = 8
 };
+// doubles per near pair block at a lane width
+constexpr std::size_t pair_block(int width) { return 3 * static_cast<std::size_t>(width) + kPairConstantLine; }
 
 // Lanes innermost: element i * width + l of a per-particle or per-pair array
 // (the blocks below hold several such lines per particle or pair).
@@ -67,6 +69,8 @@ using LaneArray = std::vector<double, CacheLineAllocator<double>>;
 // reads), then forces and torques, then the build positions (grains only).
 enum LaneField { kX, kY, kZ, kVx, kVy, kVz, kWx, kWy, kWz, kFx, kFy, kFz, kTx, kTy, kTz, kBuildX, kBuildY, kBuildZ,
                  kLaneFields };
+// doubles per particle block at a lane width
+constexpr std::size_t particle_block(int width) { return kLaneFields * static_cast<std::size_t>(width); }
 
 class BatchedEngine {
  public:
@@ -135,8 +139,8 @@ class BatchedEngine {
   std::size_t lane_at(int particle, int lane) const { return static_cast<std::size_t>(particle) * width_ + lane; }
 
   int lanes_, width_;  // requested, and padded to 8 or 16
-  std::size_t stride_;  // doubles per particle block: kLaneFields * width_
-  std::size_t pair_stride_;  // doubles per near pair block: 3 width_ + kPairConstantLine
+  std::size_t stride_;       // particle_block(width_)
+  std::size_t pair_stride_;  // pair_block(width_)
   int ng_, nb_, nt_, n_;
   PeriodicBox box_;
   ContactParams law_;
