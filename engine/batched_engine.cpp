@@ -592,6 +592,17 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   build_X_.assign(L, prototype_state.build_X);
   build_Z_.assign(L, prototype_state.build_Z);
   forcing_.assign(L, nullptr);
+  forcing_bottom_.assign(L, 0);
+  const BottomPlate& bottom = prototype.bottom_plate();
+  bottom_loaded_ = bottom.loaded;
+  if (bottom_loaded_) {
+    bottom_mass_ = bottom.mass;
+    bottom_offset_z_ = bottom.offset_z;
+    Zb_.assign(L, bottom.Z);
+    VZb_.assign(L, bottom.VZ);
+    FZb_.assign(L, bottom.FZ);
+    build_Zb_.assign(L, prototype_state.bottom_plate[3]);
+  }
   overlap_flag_.assign(L, 0);
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
@@ -609,7 +620,7 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   spread(list.shear_z(), shear_z_);
   reference_.resize(ng_, nb_, nt_);
   reference_.radius = radius_;
-  for (int i = ng_; i < n_; ++i) {  // the bottom plate never moves
+  for (int i = ng_; i < n_; ++i) {  // the bottom plate's x and y never change (nor its z when fixed)
     reference_.x[i] = p.x[i];
     reference_.y[i] = p.y[i];
     reference_.z[i] = p.z[i];
@@ -618,8 +629,19 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   refresh_near();
 }
 
-void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing) {
+void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing, bool bottom_too) {
   forcing_.at(static_cast<std::size_t>(lane)) = std::move(forcing);
+  forcing_bottom_.at(static_cast<std::size_t>(lane)) = bottom_too && bottom_loaded_;
+}
+
+void BatchedEngine::place_bottom_plates() {
+  if (!bottom_loaded_) return;
+  for (int k = 0; k < nb_; ++k)
+    for (int l = 0; l < width_; ++l) {
+      const std::size_t u = at(ng_ + k, l);
+      z_[u] = Zb_[l] + bottom_offset_z_[k];  // place_bottom_plate's expression
+      vz_[u] = VZb_[l];
+    }
 }
 
 void BatchedEngine::place_top_plates() {
@@ -635,6 +657,10 @@ void BatchedEngine::mark_rebuilds() {
   for (int l = 0; l < width_; ++l) {
     const double dX = X_[l] - build_X_[l], dZ = Z_[l] - build_Z_[l];
     rebuilding_[l] = dX * dX + dZ * dZ > limit || worst_[l] > limit;
+    if (bottom_loaded_) {
+      const double dZb = Zb_[l] - build_Zb_[l];
+      rebuilding_[l] = rebuilding_[l] || dZb * dZb > limit;
+    }
   }
 }
 
@@ -649,6 +675,7 @@ void BatchedEngine::rebuild_lane(int l) {
   }
   build_X_[l] = X_[l];
   build_Z_[l] = Z_[l];
+  if (bottom_loaded_) build_Zb_[l] = Zb_[l];
 }
 
 void BatchedEngine::rebuild_shared_list() {
@@ -685,6 +712,12 @@ void BatchedEngine::rebuild_shared_list() {
     reference_.x[i] = wrap_periodic(offset_x_[k] + plate_X, box_.lx);
     reference_.y[i] = offset_y_[k];
     reference_.z[i] = plate_Z;
+  }
+  if (bottom_loaded_) {
+    double bottom_Z = 0;
+    const double hZb = middle(build_Zb_.data(), 0.0, bottom_Z);
+    spread_sq = std::max(spread_sq, hZb * hZb);
+    for (int k = 0; k < nb_; ++k) reference_.z[ng_ + k] = bottom_Z + bottom_offset_z_[k];
   }
   builder_.build(reference_, box_, skin_ + 2.0 * std::sqrt(spread_sq) + 1e-9);
   store_near_springs();
@@ -778,6 +811,8 @@ bool BatchedEngine::compute_forces(bool drift_next) {
   // are cleared: the rest sum up unread.
   for (int i = ng_ + nb_; i < n_; ++i)
     for (double* f : {fx_, fz_}) std::fill_n(f + at(i, 0), width_, 0.0);
+  if (bottom_loaded_)  // of a loaded bottom plate's, the fz its force sums
+    for (int i = ng_; i < ng_ + nb_; ++i) std::fill_n(fz_ + at(i, 0), width_, 0.0);
   std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
   const ForceArgs args{ng_,
                        width_,
@@ -815,6 +850,13 @@ void BatchedEngine::advance(bool another) {
     X_[l] += dt * VX_[l];
     Z_[l] += dt * VZ_[l];
   }
+  if (bottom_loaded_) {
+    for (int l = 0; l < width_; ++l) {
+      VZb_[l] += hdt * FZb_[l] / bottom_mass_;
+      Zb_[l] += dt * VZb_[l];
+    }
+    place_bottom_plates();
+  }
   ++step_;
   place_top_plates();
 
@@ -828,7 +870,8 @@ void BatchedEngine::advance(bool another) {
     // the term added cover the rounding of the drift and of this bound.
     bool stale = false;
     for (int l = 0; l < width_; ++l) {
-      const double fastest = std::max(fastest_[l], VX_[l] * VX_[l] + VZ_[l] * VZ_[l]);
+      double fastest = std::max(fastest_[l], VX_[l] * VX_[l] + VZ_[l] * VZ_[l]);
+      if (bottom_loaded_) fastest = std::max(fastest, VZb_[l] * VZb_[l]);
       travel_[l] += dt * std::sqrt(fastest) * (1.0 + 1e-9) + 1e-12;
       stale |= travel_[l] > 0.5 * near_margin_;
     }
@@ -849,11 +892,17 @@ void BatchedEngine::advance(bool another) {
     }
     FX_[l] = sum_x + -kd_ * (X_[l] - anchor_);
     FZ_[l] = sum_z - load_force_;
+    if (bottom_loaded_) {
+      double bottom_z = 0;
+      for (int k = 0; k < nb_; ++k) bottom_z += fz_[at(ng_ + k, l)];
+      FZb_[l] = bottom_z + load_force_;
+    }
     if (forcing_[l]) {
       double extra_x = 0, extra_z = 0;
       forcing_[l](step_, extra_x, extra_z);
       FX_[l] += extra_x;
       FZ_[l] += extra_z;
+      if (forcing_bottom_[l]) FZb_[l] -= extra_z;
     }
   }
   if (!kicked) lane_kick(kick, false);
@@ -862,6 +911,8 @@ void BatchedEngine::advance(bool another) {
     VX_[l] += hdt * FX_[l] / plate_mass_;
     VZ_[l] += hdt * FZ_[l] / plate_mass_;
   }
+  if (bottom_loaded_)
+    for (int l = 0; l < width_; ++l) VZb_[l] += hdt * FZb_[l] / bottom_mass_;
   check_guard();
 }
 
@@ -869,7 +920,8 @@ void BatchedEngine::check_guard() {
   // The solo engine's finiteness test, per lane: guard_sum_ holds the
   // grains' sum from the second kick (only whether the sum is finite matters).
   for (int l = 0; l < width_; ++l) {
-    const double sum = X_[l] + Z_[l] + VX_[l] + VZ_[l] + guard_sum_[l];
+    double sum = X_[l] + Z_[l] + VX_[l] + VZ_[l] + guard_sum_[l];
+    if (bottom_loaded_) sum += Zb_[l] + VZb_[l];
     if (!std::isfinite(sum) || overlap_flag_[l] != 0.0) {
       std::ostringstream msg;
       msg << "step " << step_ << ": lane " << l << " of a batch "
@@ -882,9 +934,10 @@ void BatchedEngine::check_guard() {
 void BatchedEngine::grain_columns(int l, std::vector<double>& heights, std::vector<double>& x_unwrapped) const {
   heights.resize(ng_);
   x_unwrapped.resize(ng_);
+  const double bottom = bottom_Z(l);
   for (int i = 0; i < ng_; ++i) {
     const std::size_t u = at(i, l);
-    heights[i] = z_[u] - bottom_height_;
+    heights[i] = z_[u] - bottom;
     x_unwrapped[i] = x_[u] + box_.lx * image_x_[lane_at(i, l)];
   }
 }
@@ -924,6 +977,7 @@ DynamicState BatchedEngine::capture(int l) const {
   s.FX = FX_[l];
   s.FZ = FZ_[l];
   s.anchor0 = anchor0_;
+  if (bottom_loaded_) s.bottom_plate = {Zb_[l], VZb_[l], FZb_[l], build_Zb_[l]};
   lane(build_x_, s.build_x);
   lane(build_y_, s.build_y);
   lane(build_z_, s.build_z);

@@ -91,8 +91,9 @@ class BatchedEngine {
 
   int lanes() const { return lanes_; }
   // The extra plate force of one lane (a perturbation); lanes without one
-  // evaluate none, like an Engine without forcing.
-  void set_plate_forcing(int lane, Engine::PlateForcing forcing);
+  // evaluate none, like an Engine without forcing. bottom_too as
+  // Engine::set_plate_forcing's.
+  void set_plate_forcing(int lane, Engine::PlateForcing forcing, bool bottom_too = false);
 
   // Advances every lane by one step; SimulationError when any lane's guard
   // fires (the caller reruns the lanes alone to learn which and why).
@@ -109,6 +110,7 @@ class BatchedEngine {
   double dt() const { return dt_; }
   double plate_X(int lane) const { return X_[lane]; }
   double plate_Z(int lane) const { return Z_[lane]; }
+  double bottom_Z(int lane) const { return bottom_loaded_ ? Zb_[lane] : bottom_height_; }
   // Heights above the bottom plate and x unwrapped, per grain, as the solo
   // engine's particles give them.
   void grain_columns(int lane, std::vector<double>& heights, std::vector<double>& x_unwrapped) const;
@@ -126,6 +128,7 @@ class BatchedEngine {
   void refresh_near();
   void store_near_springs();
   void place_top_plates();
+  void place_bottom_plates();  // a loaded bottom plate's spheres, per lane
   // One step; `another`: one follows in this call, so the grains' next first
   // half kick and drift may be done ahead (grains_drifted_ says it was).
   void advance(bool another);
@@ -161,6 +164,12 @@ class BatchedEngine {
   // per lane
   std::vector<double> X_, Z_, VX_, VZ_, FX_, FZ_, build_X_, build_Z_;
   std::vector<Engine::PlateForcing> forcing_;
+  std::vector<char> forcing_bottom_;  // per lane: the forcing's opposite z on a loaded bottom plate
+  // a loaded bottom plate (bottom_height_ is the fixed one's Z): its spheres'
+  // offsets, its mass, and per lane its Z, VZ, FZ and Z at the lane's build
+  bool bottom_loaded_ = false;
+  double bottom_mass_ = 0;
+  std::vector<double> bottom_offset_z_, Zb_, VZb_, FZb_, build_Zb_;
   std::vector<char> rebuilding_;
   std::vector<double> overlap_flag_;  // per lane, 1 when the guard's overlap was crossed
   std::vector<double> worst_;      // per lane: the grains' largest squared displacement since the build

@@ -1,5 +1,6 @@
 #include "engine/config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -15,11 +16,17 @@ namespace {
 
 using IntRef = std::int64_t& (*)(Config&);
 using NumRef = double& (*)(Config&);
+// A string key: the index of its value in `names`.
+struct ChoiceRef {
+  int (*get)(const Config&);
+  void (*set)(Config&, int);
+  std::vector<std::string> names;
+};
 
 // One entry per key: where the value lives, its range and its documentation.
 struct KeyEntry {
   KeyInfo info;
-  std::variant<IntRef, NumRef> ref;
+  std::variant<IntRef, NumRef, ChoiceRef> ref;
   double min;
   bool min_exclusive;
   double max;  // inclusive
@@ -65,6 +72,12 @@ const std::vector<KeyEntry>& entries() {
        NumRef([](Config& c) -> double& { return c.plates.diameter; }), 0, true, kInf},
       {{"plates.sphere_mass", "number", "mass of one plate sphere (top plate mass = sum)"},
        NumRef([](Config& c) -> double& { return c.plates.sphere_mass; }), 0, true, kInf},
+      {{"plates.bottom", "string",
+        "the bottom plate: \"fixed\", or \"loaded\" (a rigid body free in z only, pushed up by P0 Lx Ly)"},
+       ChoiceRef{[](const Config& c) { return static_cast<int>(c.plates.bottom); },
+                 [](Config& c, int v) { c.plates.bottom = static_cast<BottomPlateMode>(v); },
+                 {"fixed", "loaded"}},
+       0, false, kInf},
       {{"run.dt", "number", "time step"},
        NumRef([](Config& c) -> double& { return c.run.dt; }), 0, true, kInf},
       {{"slips.threshold", "number", "top-plate velocity V_x above which a slip is under way"},
@@ -104,6 +117,16 @@ std::string format_number(double v) {
 void assign(Config& config, const KeyEntry& entry, const toml::node& node, const std::string& origin) {
   const std::string& key = entry.info.name;
   double as_double = 0;
+  if (const auto* choice = std::get_if<ChoiceRef>(&entry.ref)) {
+    const auto& names = choice->names;
+    std::string expected;
+    for (const auto& name : names) expected += (expected.empty() ? "\"" : " or \"") + name + "\"";
+    const auto v = node.value_exact<std::string>();
+    const auto it = v ? std::find(names.begin(), names.end(), *v) : names.end();
+    if (it == names.end()) throw InputError(origin + ": key '" + key + "' must be " + expected);
+    choice->set(config, static_cast<int>(it - names.begin()));
+    return;
+  }
   if (std::holds_alternative<IntRef>(entry.ref)) {
     auto v = node.value_exact<std::int64_t>();
     if (!v) throw InputError(origin + ": key '" + key + "' must be an integer");
@@ -163,8 +186,9 @@ const std::vector<KeyInfo>& config_keys() {
   return keys;
 }
 
-Config parse_config_text(const std::string& toml_text, const std::string& origin) {
+Config parse_config_text(const std::string& toml_text, const std::string& origin, bool stored) {
   Config config;
+  if (stored) config.plates.bottom = BottomPlateMode::Fixed;  // a file written before the key existed
   apply_table(config, parse_toml(toml_text, origin), "", origin);
   validate(config);
   return config;
@@ -186,7 +210,10 @@ Config load_config(const std::string& toml_path, const std::vector<std::string>&
     const std::string key = item.substr(0, eq);
     const KeyEntry* entry = find_entry(key);
     if (!entry) throw InputError("--set: unknown key '" + key + "' (see README, Configuration)");
-    const auto table = parse_toml("value = " + item.substr(eq + 1), "--set " + key);
+    std::string value = item.substr(eq + 1);
+    // a string key takes its value bare too: --set plates.bottom=loaded
+    if (std::holds_alternative<ChoiceRef>(entry->ref) && value.find('"') == std::string::npos) value = '"' + value + '"';
+    const auto table = parse_toml("value = " + value, "--set " + key);
     assign(config, *entry, *table.get("value"), "--set");
   }
   validate(config);
@@ -207,7 +234,8 @@ std::string to_toml(const Config& config) {
       section = sec;
     }
     out << leaf << " = ";
-    if (std::holds_alternative<IntRef>(e.ref)) out << std::get<IntRef>(e.ref)(resolved);
+    if (const auto* choice = std::get_if<ChoiceRef>(&e.ref)) out << '"' << choice->names[choice->get(resolved)] << '"';
+    else if (std::holds_alternative<IntRef>(e.ref)) out << std::get<IntRef>(e.ref)(resolved);
     else out << format_number(std::get<NumRef>(e.ref)(resolved));
     out << "\n";
   }
@@ -220,9 +248,10 @@ std::vector<std::string> differing_keys(const Config& a, const Config& b) {
   rb.contact.kt = b.kt_resolved();
   std::vector<std::string> out;
   for (const auto& e : entries()) {
-    bool same = std::holds_alternative<IntRef>(e.ref)
-                    ? std::get<IntRef>(e.ref)(ra) == std::get<IntRef>(e.ref)(rb)
-                    : std::get<NumRef>(e.ref)(ra) == std::get<NumRef>(e.ref)(rb);
+    bool same;
+    if (const auto* choice = std::get_if<ChoiceRef>(&e.ref)) same = choice->get(ra) == choice->get(rb);
+    else if (std::holds_alternative<IntRef>(e.ref)) same = std::get<IntRef>(e.ref)(ra) == std::get<IntRef>(e.ref)(rb);
+    else same = std::get<NumRef>(e.ref)(ra) == std::get<NumRef>(e.ref)(rb);
     if (!same) out.push_back(e.info.name);
   }
   return out;

@@ -21,6 +21,10 @@ struct IoError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// How the bottom plate moves: held fixed (infinite mass), or a second rigid
+// body free in z only, pushed up by the normal load P0 Lx Ly.
+enum class BottomPlateMode { Fixed, Loaded };
+
 struct Config {
   std::int64_t seed = 1;  // every random choice of the preparation comes from it
   struct {
@@ -51,6 +55,7 @@ struct Config {
     double jitter = 0.1;    // each sphere displaced uniformly by +-jitter/2 in x and y
     double diameter = 1.0;  // plate sphere diameter
     double sphere_mass = 1.0;
+    BottomPlateMode bottom = BottomPlateMode::Fixed;  // a plate's mass is the sum of its spheres'
   } plates;
   struct {
     double dt = 5e-3;
@@ -77,7 +82,7 @@ struct Config {
 
 struct KeyInfo {
   std::string name;
-  std::string type;  // "integer" or "number"
+  std::string type;  // "integer", "number" or "string" (its doc names the values)
   std::string doc;
 };
 const std::vector<KeyInfo>& config_keys();
@@ -85,8 +90,11 @@ const std::vector<KeyInfo>& config_keys();
 // Parses a TOML file (may be empty path) and KEY=VALUE overrides into a
 // validated Config. Throws InputError naming the key or file.
 Config load_config(const std::string& toml_path, const std::vector<std::string>& overrides);
-// Parses TOML text (as stored in a trajectory file).
-Config parse_config_text(const std::string& toml_text, const std::string& origin);
+// Parses TOML text (a job's [scene], or as stored in a trajectory file). In
+// stored text (`stored`), a key the text lacks takes the value that matches
+// files written before the key existed (plates.bottom: "fixed"), whatever
+// today's default; elsewhere it takes today's default.
+Config parse_config_text(const std::string& toml_text, const std::string& origin, bool stored = false);
 // Every key with its resolved value; doubles with 17 significant digits so the
 // text round-trips exactly.
 std::string to_toml(const Config& config);

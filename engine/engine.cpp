@@ -130,8 +130,18 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
     p_.y[i] = g.bottom_y[k];
     p_.z[i] = g.bottom_z[k];
     p_.radius[i] = g.plate_radius;
-    p_.contact_inv_mass[i] = 0.0;  // fixed plate: infinite mass
-    bottom_height_ += g.bottom_z[k] / nb;
+    p_.contact_inv_mass[i] = 0.0;  // fixed plate: infinite mass (loaded: below)
+    bottom_.Z += g.bottom_z[k] / nb;
+  }
+  if (config.plates.bottom == BottomPlateMode::Loaded) {
+    bottom_.loaded = true;
+    bottom_.mass = config.plates.sphere_mass * nb;
+    bottom_.offset_z.resize(nb);
+    for (int k = 0; k < nb; ++k) {
+      bottom_.offset_z[k] = g.bottom_z[k] - bottom_.Z;
+      p_.contact_inv_mass[ng + k] = 1.0 / bottom_.mass;
+    }
+    place_bottom_plate();
   }
   for (int k = 0; k < nt; ++k) {
     const int i = p_.first_top() + k;
@@ -169,10 +179,21 @@ void Engine::place_top_plate() {
   }
 }
 
+void Engine::place_bottom_plate() {
+  if (!bottom_.loaded) return;
+  const int first = p_.n_grains;
+  for (int k = 0; k < p_.n_bottom; ++k) {
+    p_.z[first + k] = bottom_.Z + bottom_.offset_z[k];
+    p_.vz[first + k] = bottom_.VZ;
+  }
+}
+
 bool Engine::needs_rebuild() const {
   const double limit = 0.25 * skin_ * skin_;  // (skin/2)^2
   const double dX = plate_.X - build_X_, dZ = plate_.Z - build_Z_;
   if (dX * dX + dZ * dZ > limit) return true;
+  const double dZb = bottom_.Z - build_Zb_;
+  if (bottom_.loaded && dZb * dZb > limit) return true;
   return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), build_x_.data(), build_y_.data(),
                       build_z_.data(), limit);
 }
@@ -189,6 +210,7 @@ void Engine::rebuild() {
   build_z_.assign(p_.z.begin(), p_.z.begin() + p_.n_grains);
   build_X_ = plate_.X;
   build_Z_ = plate_.Z;
+  build_Zb_ = bottom_.Z;
   list_.build(p_, box_, skin_);
   batch_.prepare(list_, p_, overlap_guard_sq_, near_margin_);
 }
@@ -196,6 +218,8 @@ void Engine::rebuild() {
 bool Engine::near_moved() const {
   const double dX = plate_.X - near_X_, dZ = plate_.Z - near_Z_;
   if (dX * dX + dZ * dZ > near_limit_) return true;
+  const double dZb = bottom_.Z - near_Zb_;
+  if (bottom_.loaded && dZb * dZb > near_limit_) return true;
   return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), near_x_.data(), near_y_.data(),
                       near_z_.data(), near_limit_);
 }
@@ -209,6 +233,7 @@ void Engine::refresh_near() {
   std::copy_n(p_.z.begin(), ng, near_z_.begin());
   near_X_ = plate_.X;
   near_Z_ = plate_.Z;
+  near_Zb_ = bottom_.Z;
   near_valid_ = true;
   springs_stored_ = true;
   ++near_refreshes_;
@@ -247,11 +272,17 @@ void Engine::sum_plate_forces() {
   }
   plate_.FX = sum_x + (spring_on_ ? -kd_ * (plate_.X - anchor()) : 0.0);
   plate_.FZ = sum_z - load_force_;
+  if (bottom_.loaded) {
+    double bottom_z = 0;
+    for (int k = 0; k < p_.n_bottom; ++k) bottom_z += p_.fz[p_.n_grains + k];
+    bottom_.FZ = bottom_z + load_force_;
+  }
   if (forcing_) {
     double extra_x = 0, extra_z = 0;
     forcing_(step_, extra_x, extra_z);
     plate_.FX += extra_x;
     plate_.FZ += extra_z;
+    if (forcing_bottom_) bottom_.FZ -= extra_z;
   }
 }
 
@@ -268,10 +299,12 @@ void Engine::apply_viscous_damping() {
   }
   plate_.FX -= g * plate_.mass * plate_.VX;
   plate_.FZ -= g * plate_.mass * plate_.VZ;
+  if (bottom_.loaded) bottom_.FZ -= g * bottom_.mass * bottom_.VZ;
 }
 
 void Engine::reset_forces() {
   place_top_plate();
+  place_bottom_plate();
   rebuild();
   std::fill(list_.shear_x().begin(), list_.shear_x().end(), 0.0);
   std::fill(list_.shear_y().begin(), list_.shear_y().end(), 0.0);
@@ -322,6 +355,11 @@ void Engine::step() {
   plate_.VZ += hdt * plate_.FZ / plate_.mass;
   plate_.X += dt * plate_.VX;
   plate_.Z += dt * plate_.VZ;
+  if (bottom_.loaded) {
+    bottom_.VZ += hdt * bottom_.FZ / bottom_.mass;
+    bottom_.Z += dt * bottom_.VZ;
+    place_bottom_plate();
+  }
   ++step_;
   place_top_plate();
   times_.integration += seconds_since(clock);
@@ -363,6 +401,7 @@ void Engine::step() {
   }
   plate_.VX += hdt * plate_.FX / plate_.mass;
   plate_.VZ += hdt * plate_.FZ / plate_.mass;
+  if (bottom_.loaded) bottom_.VZ += hdt * bottom_.FZ / bottom_.mass;
   check_guard();
   times_.integration += seconds_since(clock);
 }
@@ -376,10 +415,10 @@ void Engine::check_guard() const {
       all_bounded(ng, p_.z.data()) && all_bounded(ng, p_.vx.data()) && all_bounded(ng, p_.vy.data()) &&
       all_bounded(ng, p_.vz.data()) && all_bounded(ng, p_.wx.data()) && all_bounded(ng, p_.wy.data()) &&
       all_bounded(ng, p_.wz.data())) {
-    const double plate[] = {plate_.X, plate_.Z, plate_.VX, plate_.VZ};
-    if (all_bounded(4, plate)) return;
+    const double plate[] = {plate_.X, plate_.Z, plate_.VX, plate_.VZ, bottom_.Z, bottom_.VZ};
+    if (all_bounded(6, plate)) return;
   }
-  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ;
+  double sum = plate_.X + plate_.Z + plate_.VX + plate_.VZ + bottom_.Z + bottom_.VZ;
   for (int i = 0; i < ng; ++i) sum += p_.x[i] + p_.vx[i] + p_.vz[i] + p_.wx[i] + p_.y[i] + p_.z[i] + p_.vy[i] + p_.wy[i] + p_.wz[i];
   if (!std::isfinite(sum)) {
     const std::pair<const char*, const std::vector<double>*> fields[] = {
@@ -395,7 +434,7 @@ void Engine::check_guard() const {
           throw SimulationError(msg.str());
         }
     std::ostringstream msg;
-    msg << "step " << step_ << ": the top plate has a non-finite position or velocity";
+    msg << "step " << step_ << ": a plate has a non-finite position or velocity";
     throw SimulationError(msg.str());
   }
   if (!overlap_flag_) return;
@@ -431,6 +470,7 @@ double Engine::kinetic_energy() const {
 double Engine::total_energy() const {
   double e = kinetic_energy() + 0.5 * plate_.mass * (plate_.VX * plate_.VX + plate_.VZ * plate_.VZ);
   e += load_force_ * plate_.Z;
+  if (bottom_.loaded) e += 0.5 * bottom_.mass * bottom_.VZ * bottom_.VZ - load_force_ * bottom_.Z;
   if (spring_on_) e += 0.5 * kd_ * (plate_.X - anchor()) * (plate_.X - anchor());
   store_springs();
   const auto& row = list_.row_start();
@@ -479,6 +519,7 @@ DynamicState Engine::capture() const {
   s.FX = plate_.FX;
   s.FZ = plate_.FZ;
   s.anchor0 = anchor0_;
+  if (bottom_.loaded) s.bottom_plate = {bottom_.Z, bottom_.VZ, bottom_.FZ, build_Zb_};
   s.build_x = build_x_;
   s.build_y = build_y_;
   s.build_z = build_z_;
@@ -498,6 +539,9 @@ DynamicState Engine::capture() const {
 void Engine::restore(const DynamicState& s) {
   const int ng = p_.n_grains;
   if (static_cast<int>(s.x.size()) != ng) throw std::runtime_error("snapshot has a different number of grains");
+  if (s.bottom_plate.size() != (bottom_.loaded ? 4u : 0u))
+    throw std::runtime_error(bottom_.loaded ? "snapshot has no loaded bottom plate's state (a fixed-bottom trajectory)"
+                                            : "snapshot holds a loaded bottom plate, the configuration a fixed one");
   // Rebuild the list exactly as it was built: from the build positions.
   std::copy(s.build_x.begin(), s.build_x.end(), p_.x.begin());
   std::copy(s.build_y.begin(), s.build_y.end(), p_.y.begin());
@@ -505,6 +549,10 @@ void Engine::restore(const DynamicState& s) {
   plate_.X = s.build_X;
   plate_.Z = s.build_Z;
   place_top_plate();
+  if (bottom_.loaded) {
+    bottom_.Z = s.bottom_plate[3];
+    place_bottom_plate();
+  }
   near_valid_ = false;  // the snapshot's springs replace everything the near pairs held
   springs_stored_ = true;
   list_.build(p_, box_, skin_);
@@ -515,6 +563,7 @@ void Engine::restore(const DynamicState& s) {
   build_z_ = s.build_z;
   build_X_ = s.build_X;
   build_Z_ = s.build_Z;
+  if (bottom_.loaded) build_Zb_ = s.bottom_plate[3];
 
   auto put = [](std::vector<double>& dst, const std::vector<double>& src) { std::copy(src.begin(), src.end(), dst.begin()); };
   put(p_.x, s.x);
@@ -541,6 +590,12 @@ void Engine::restore(const DynamicState& s) {
   plate_.FX = s.FX;
   plate_.FZ = s.FZ;
   place_top_plate();
+  if (bottom_.loaded) {
+    bottom_.Z = s.bottom_plate[0];
+    bottom_.VZ = s.bottom_plate[1];
+    bottom_.FZ = s.bottom_plate[2];
+    place_bottom_plate();
+  }
   step_ = s.step;
   anchor0_ = s.anchor0;
   spring_on_ = true;

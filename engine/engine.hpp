@@ -1,5 +1,6 @@
-// The discrete-element engine: grains between a fixed bottom plate and a
-// rigid top plate under constant normal load, pulled by a drive spring.
+// The discrete-element engine: grains between a bottom plate (fixed, or a
+// rigid body free in z under the normal load) and a rigid top plate under
+// constant normal load, pulled by a drive spring.
 // One step is velocity Verlet as LAMMPS fix nve/sphere.
 #pragma once
 #include <cstdint>
@@ -50,9 +51,15 @@ class Engine {
     vd_ = 0.0;
   }
   // An extra force on the top plate as a function of the step (a replica's
-  // perturbation); none by default, and then nothing is evaluated.
+  // perturbation); none by default, and then nothing is evaluated. With
+  // bottom_too, a loaded bottom plate takes the opposite of its z component,
+  // so the pair of forces adds no net force to the system.
   using PlateForcing = std::function<void(std::int64_t step, double& fx, double& fz)>;
-  void set_plate_forcing(PlateForcing forcing) { forcing_ = std::move(forcing); }
+  void set_plate_forcing(PlateForcing forcing, bool bottom_too = false) {
+    forcing_ = std::move(forcing);
+    forcing_bottom_ = bottom_too && bottom_.loaded;
+  }
+  bool forcing_bottom_too() const { return forcing_bottom_; }
   bool has_plate_forcing() const { return static_cast<bool>(forcing_); }
   double drive_velocity() const { return vd_; }
   double viscous_damping() const { return viscous_damping_; }
@@ -62,8 +69,9 @@ class Engine {
   double dt() const { return dt_; }
   double anchor() const;  // X_a(t)
   // Fault width W: top plate minus bottom plate (sphere centres).
-  double width() const { return plate_.Z - bottom_height_; }
-  double bottom_height() const { return bottom_height_; }
+  double width() const { return plate_.Z - bottom_.Z; }
+  // Z_bottom: the bottom plate's height now (constant when it is fixed).
+  double bottom_height() const { return bottom_.Z; }
   double shear_stress() const { return kd_ * (anchor() - plate_.X) / (box_.lx * box_.ly); }
   double kinetic_energy() const;  // grains, translation + rotation
   // Total mechanical energy (grains, plate, contact springs, the normal
@@ -72,6 +80,7 @@ class Engine {
 
   const Particles& particles() const { return p_; }
   const TopPlate& plate() const { return plate_; }
+  const BottomPlate& bottom_plate() const { return bottom_; }
   const SceneGeometry& geometry() const { return geometry_; }
   const NeighbourList& neighbours() const {
     store_springs();
@@ -101,9 +110,11 @@ class Engine {
   void reset_forces();
   Particles& mutable_particles() { return p_; }
   TopPlate& mutable_plate() { return plate_; }
+  BottomPlate& mutable_bottom_plate() { return bottom_; }
 
  private:
   void place_top_plate();
+  void place_bottom_plate();  // a loaded plate's spheres at its Z, with its VZ
   bool needs_rebuild() const;
   void rebuild();
   void compute_forces();
@@ -128,7 +139,9 @@ class Engine {
   Rng rng_;
   std::int64_t step_ = 0;
   double anchor0_ = 0;
-  double bottom_height_ = 0;
+  BottomPlate bottom_;
+  double build_Zb_ = 0, near_Zb_ = 0;  // a loaded bottom plate's Z at the build and at the near refresh
+  bool forcing_bottom_ = false;
   bool spring_on_ = false;
   double viscous_damping_ = 0;
   PlateForcing forcing_;

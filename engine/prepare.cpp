@@ -131,7 +131,10 @@ Engine prepare(const Config& config, const PrepProgress& progress) {
   for (std::int64_t s = 0; s < max_steps; s += check_every) {
     engine.run_steps(check_every);
     const auto& plate = engine.plate();
-    ke = (engine.kinetic_energy() + 0.5 * plate.mass * (plate.VX * plate.VX + plate.VZ * plate.VZ)) / n;
+    const auto& bottom = engine.bottom_plate();
+    double plates_ke = 0.5 * plate.mass * (plate.VX * plate.VX + plate.VZ * plate.VZ);
+    if (bottom.loaded) plates_ke += 0.5 * bottom.mass * bottom.VZ * bottom.VZ;
+    ke = (engine.kinetic_energy() + plates_ke) / n;
     // The plate must carry the load through the grains: at the very start
     // everything is at rest too, but nothing is compressed yet.
     const double contact_fz = plate.FZ + load;

@@ -89,6 +89,8 @@ std::uint64_t checksum(const DynamicState& s) {
   auto add = [&c](const char*, const auto& v) { c.add(v); };
   for_each_array(s, add, add);
   c.add(plate_vector(s));
+  // only when present: a fixed-bottom snapshot keeps the checksum it always had
+  if (!s.bottom_plate.empty()) c.add(s.bottom_plate);
   c.add(std::vector<std::uint64_t>(s.rng.begin(), s.rng.end()));
   return c.value();
 }
@@ -134,6 +136,15 @@ std::string divergence(const DynamicState& a, const DynamicState& b) {
   for (std::size_t n = 0; n < pa.size(); ++n)
     if (std::memcmp(&pa[n], &pb[n], sizeof(double)) != 0)
       report << "plate " << plate_names[n] << ": " << pa[n] << " vs " << pb[n] << "\n";
+  if (a.bottom_plate.size() != b.bottom_plate.size())
+    report << "bottom plate: " << (a.bottom_plate.empty() ? "fixed" : "loaded") << " vs "
+           << (b.bottom_plate.empty() ? "fixed" : "loaded") << "\n";
+  else {
+    const char* bottom_names[] = {"Z", "VZ", "FZ", "build_Z"};
+    for (std::size_t n = 0; n < a.bottom_plate.size(); ++n)
+      if (std::memcmp(&a.bottom_plate[n], &b.bottom_plate[n], sizeof(double)) != 0)
+        report << "bottom plate " << bottom_names[n] << ": " << a.bottom_plate[n] << " vs " << b.bottom_plate[n] << "\n";
+  }
   if (a.rng != b.rng) report << "rng state differs\n";
   return report.str();
 }
@@ -142,6 +153,7 @@ void write_snapshot(hid_t group, const DynamicState& s) {
   auto write = [group](const char* name, const auto& v) { h5::write_vector(group, name, v); };
   for_each_array(s, write, write);
   h5::write_vector(group, "plate", plate_vector(s));
+  if (!s.bottom_plate.empty()) h5::write_vector(group, "bottom_plate", s.bottom_plate);
   h5::write_vector(group, "rng", std::vector<std::uint64_t>(s.rng.begin(), s.rng.end()));
   h5::write_attribute(group, "step", s.step);
   h5::write_attribute(group, "checksum", checksum(s));
@@ -167,6 +179,11 @@ DynamicState read_snapshot(hid_t group) {
     s.anchor0 = plate[6];
     s.build_X = plate[7];
     s.build_Z = plate[8];
+    // a loaded bottom plate's Z, VZ, FZ and build Z; absent: a fixed bottom
+    if (h5::exists(group, "bottom_plate")) {
+      s.bottom_plate = h5::read_vector<double>(group, "bottom_plate");
+      if (s.bottom_plate.size() != 4) throw DamagedSnapshot("bottom_plate record has the wrong length");
+    }
     std::copy(rng.begin(), rng.end(), s.rng.begin());
     if (h5::read_attribute<std::uint64_t>(group, "checksum") != checksum(s))
       throw DamagedSnapshot("checksum mismatch");

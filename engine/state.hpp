@@ -51,8 +51,8 @@ struct Particles {
   int n_grains = 0, n_bottom = 0, n_top = 0;
   std::vector<double> x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz;
   std::vector<double> radius, inv_mass, inv_inertia;
-  // Effective mass of a contact uses inverse masses: 0 for the fixed bottom
-  // plate, 1/M for a top-plate sphere (the whole plate's mass).
+  // Effective mass of a contact uses inverse masses: 1/M for a plate sphere
+  // (its whole plate's mass M), 0 for the fixed bottom plate's.
   std::vector<double> contact_inv_mass;
   std::vector<std::int32_t> image_x, image_y;  // periodic images crossed, grains only
 
@@ -67,6 +67,16 @@ struct TopPlate {
   double FX = 0, FZ = 0;  // total force of the last evaluation (contacts + loads)
   double mass = 0;
   std::vector<double> offset_x, offset_y;  // sphere centre minus (X, 0); z is Z
+};
+
+// The bottom plate: fixed, or (loaded) one rigid body translating in z only.
+// Its spheres keep their x and y; sphere k's centre is at z = Z + offset_z[k].
+struct BottomPlate {
+  bool loaded = false;
+  double Z = 0, VZ = 0;
+  double FZ = 0;  // total force of the last evaluation (contacts + load), loaded only
+  double mass = 0;  // loaded only: the sum of its spheres' masses
+  std::vector<double> offset_z;
 };
 
 // Small, exactly serialisable generator (xoshiro256**), so the stream does
@@ -96,6 +106,8 @@ struct DynamicState {
   // top plate
   double X = 0, Z = 0, VX = 0, VZ = 0, FX = 0, FZ = 0;
   double anchor0 = 0;  // X_a at t = 0
+  // the loaded bottom plate (empty when it is fixed): Z, VZ, FZ, Z at the build
+  std::vector<double> bottom_plate;
   // neighbour-list state: positions at the last build and the history springs
   std::vector<double> build_x, build_y, build_z;
   double build_X = 0, build_Z = 0;

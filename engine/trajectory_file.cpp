@@ -35,6 +35,10 @@ void for_each_series_column(Series& s, F&& f) {
   f("kinetic_energy", s.kinetic_energy);
 }
 
+// The column that files written before it existed lack: written with every
+// new row, read (and checksummed) where the file has it.
+constexpr const char* kBottomColumn = "Z_bottom";
+
 Handle open_file(const std::string& path) {
   h5::QuietErrors quiet;
   struct stat st {};
@@ -59,6 +63,7 @@ std::uint64_t series_checksum(const Series& rows) {
   Series copy = rows;
   std::uint64_t h = fnv1a(0xcbf29ce484222325ULL, copy.step.data(), copy.step.size() * sizeof(std::int64_t));
   for_each_series_column(copy, [&h](const char*, std::vector<double>& v) { h = fnv1a(h, v.data(), v.size() * sizeof(double)); });
+  if (!copy.Z_bottom.empty()) h = fnv1a(h, copy.Z_bottom.data(), copy.Z_bottom.size() * sizeof(double));
   const std::uint64_t n = copy.step.size();
   return fnv1a(h, &n, sizeof n);
 }
@@ -127,6 +132,7 @@ Series read_rows(hid_t file) {
   Series s;
   s.step = h5::read_vector<std::int64_t>(group, "step");
   for_each_series_column(s, [&group](const char* name, std::vector<double>& v) { v = h5::read_vector<double>(group, name); });
+  if (h5::exists(group, kBottomColumn)) s.Z_bottom = h5::read_vector<double>(group, kBottomColumn);
   if (H5Aexists(group, "checksum") > 0 && h5::read_attribute<std::uint64_t>(group, "checksum") != series_checksum(s))
     throw h5::Error("series checksum mismatch");
   return s;
@@ -161,6 +167,7 @@ void Series::record(const Engine& e) {
   sigma.push_back(e.shear_stress());
   W.push_back(e.width());
   kinetic_energy.push_back(e.kinetic_energy());
+  Z_bottom.push_back(e.bottom_height());
 }
 
 void Series::clear() { keep_until(-1); }
@@ -169,6 +176,7 @@ void Series::keep_until(std::int64_t last_step) {
   const auto n = static_cast<std::size_t>(std::upper_bound(step.begin(), step.end(), last_step) - step.begin());
   step.resize(n);
   for_each_series_column(*this, [n](const char*, std::vector<double>& v) { v.resize(n); });
+  Z_bottom.resize(std::min(n, Z_bottom.size()));
 }
 
 TrajectoryFile::TrajectoryFile(const std::string& path) : path_(path) {
@@ -191,7 +199,7 @@ TrajectoryFile::TrajectoryFile(const std::string& path) : path_(path) {
   if (header_.format_version != 1 && header_.format_version != kTrajectoryFormatVersion)
     throw InputError(path + ": trajectory format version " + std::to_string(header_.format_version) +
                      ", this slipfork reads versions 1 and " + std::to_string(kTrajectoryFormatVersion));
-  header_.config = parse_config_text(header_.config_text, path + " (stored configuration)");
+  header_.config = parse_config_text(header_.config_text, path + " (stored configuration)", true);
   if (H5Aexists(file, "previous_step") > 0) {
     const auto previous = h5::read_attribute<std::int64_t>(file, "previous_step");
     const std::string base = H5Aexists(file, "base_segment") > 0 ? h5::read_string_attribute(file, "base_segment") : "";
@@ -304,7 +312,16 @@ Series TrajectoryFile::series() const {
   h5::QuietErrors quiet;
   const MainInfo info = main_info(file);
   Series all;
-  auto take = [&all](const Series& rows) {
+  // rows without the bottom column: a fixed bottom, at the engine's height
+  double fixed_bottom = std::numeric_limits<double>::quiet_NaN();
+  try {
+    const SceneGeometry g = geometry();
+    fixed_bottom = 0;
+    for (const double z : g.bottom_z) fixed_bottom += z / static_cast<double>(g.bottom_z.size());
+  } catch (const DamagedSnapshot&) {
+    // the scene is damaged: the older rows' Z_bottom stays NaN
+  }
+  auto take = [&all, fixed_bottom](const Series& rows) {
     for (std::size_t k = 0; k < rows.size(); ++k) {
       if (!all.step.empty() && rows.step[k] <= all.step.back()) continue;
       all.step.push_back(rows.step[k]);
@@ -316,6 +333,7 @@ Series TrajectoryFile::series() const {
       all.sigma.push_back(rows.sigma[k]);
       all.W.push_back(rows.W[k]);
       all.kinetic_energy.push_back(rows.kinetic_energy[k]);
+      all.Z_bottom.push_back(rows.Z_bottom.empty() ? fixed_bottom : rows.Z_bottom[k]);
     }
   };
   for (const auto seg : committed_segments(path_, info)) {
@@ -353,6 +371,10 @@ void append_rows_and_snapshot(hid_t file, std::int64_t keep_until_step, const Se
   }
   h5::append_vector(series, "step", copy.step);
   for_each_series_column(copy, [&](const char* name, std::vector<double>& v) { h5::append_vector(series, name, v); });
+  if (h5::exists(series, kBottomColumn)) {  // a file from before the column gets none: it reads as fixed
+    if (keep < steps.size()) h5::truncate(series, kBottomColumn, keep);
+    h5::append_vector(series, kBottomColumn, copy.Z_bottom);
+  }
   write_snapshot(h5::create_group(snapshots, snapshot_name(snapshot.step)), snapshot);
 }
 
@@ -395,6 +417,7 @@ void write_main_body(hid_t file, std::uint64_t id, const std::string& base, cons
   Series copy = rows;  // contiguous: a few rows, no chunk to fill
   h5::write_vector(series, "step", copy.step);
   for_each_series_column(copy, [&series](const char* name, std::vector<double>& v) { h5::write_vector(series, name, v); });
+  h5::write_vector(series, kBottomColumn, copy.Z_bottom);
   h5::write_attribute<std::uint64_t>(series, "checksum", series_checksum(rows));
   write_snapshot(h5::create_group(h5::create_group(file, "snapshots"), snapshot_name(snapshot.step)), snapshot);
 }

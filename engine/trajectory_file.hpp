@@ -25,6 +25,9 @@ std::string code_version();
 struct Series {
   std::vector<std::int64_t> step;
   std::vector<double> t, X, Z, V_x, X_a, sigma, W, kinetic_energy;
+  // The bottom plate's height. A file written before this column existed
+  // lacks it (its bottom plate is fixed) and reads as the scene's bottom.
+  std::vector<double> Z_bottom;
 
   void record(const Engine& engine);
   std::size_t size() const { return step.size(); }

@@ -11,6 +11,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "analysis/profile.hpp"
 #include "analysis/slips.hpp"
 #include "engine/lammps_export.hpp"
 #include "engine/lammps_import.hpp"
@@ -107,12 +108,12 @@ int info_command(const std::string& path, std::ostream& out) {
 
 int series_command(const std::string& path, std::ostream& out) {
   const Series s = TrajectoryFile(path).series();
-  out << "step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy\n";
+  out << "step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy,Z_bottom\n";
   char line[512];
   for (std::size_t k = 0; k < s.size(); ++k) {
-    std::snprintf(line, sizeof line, "%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
+    std::snprintf(line, sizeof line, "%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n",
                   static_cast<long long>(s.step[k]), s.t[k], s.X[k], s.Z[k], s.V_x[k], s.X_a[k], s.sigma[k], s.W[k],
-                  s.kinetic_energy[k]);
+                  s.kinetic_energy[k], s.Z_bottom[k]);
     out << line;
   }
   return 0;
@@ -142,6 +143,7 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
   if (!(p.omega > 0)) throw InputError("--omega must be > 0");
   if (!(o.alpha >= 0)) throw InputError("--alpha must be >= 0");
   p.alpha = o.alpha;
+  p.plates = parse_plates(o.plates, "--plates");
   check_amplitude(p, "--alpha");
   // Frames: checked (and the prefix probed) before any work is done.
   std::optional<FrameSequence> frames;
@@ -291,6 +293,36 @@ int export_command(const ExportOptions& options) {
                static_cast<double>(selected.front()) * dt, static_cast<double>(selected.back()) * dt,
                frames.frame_path(0).c_str(), frames.frame_path(frames.frames() - 1).c_str(),
                format == ViewerFormat::Vtk ? (" and " + frames.pvd_path()).c_str() : "");
+  return 0;
+}
+
+int profile_command(const ProfileOptions& o, std::ostream& out) {
+  if (!(o.bin > 0) || !std::isfinite(o.bin))
+    throw InputError("--bin must be > 0: the bin width in grain diameters (default 0.05)");
+  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
+  print_fork(fork);
+  const Engine engine = replica_engine(fork, 1);
+  const Particles& g = engine.particles();
+  std::vector<double> heights(static_cast<std::size_t>(g.n_grains));
+  for (int i = 0; i < g.n_grains; ++i) heights[static_cast<std::size_t>(i)] = g.z[i] - engine.bottom_height();
+  const double width = engine.width();
+  constexpr std::size_t max_bins = 10'000'000;
+  if (width / o.bin > static_cast<double>(max_bins)) {
+    std::ostringstream msg;
+    msg << "--bin " << o.bin << " is too small: W = " << width << " would need more than " << max_bins
+        << " bins (expected a width of at least " << width / static_cast<double>(max_bins) << ")";
+    throw InputError(msg.str());
+  }
+  const DensityProfile p =
+      density_profile(heights, width, fork.config.box.lx * fork.config.box.ly, o.bin, max_bins);
+  if (p.outside > 0)
+    std::fprintf(stderr, "warning: %zu grain centres lie outside [0, W = %g) and are in no bin\n", p.outside, width);
+  char line[96];
+  out << "z,density\n";
+  for (std::size_t k = 0; k < p.z.size(); ++k) {
+    std::snprintf(line, sizeof line, "%.10g,%.17g\n", p.z[k], p.density[k]);
+    out << line;
+  }
   return 0;
 }
 

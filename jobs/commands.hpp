@@ -28,7 +28,7 @@ int run_command(const RunOptions& options);
 
 int slips_command(const std::string& path, std::optional<double> threshold, std::ostream& out);
 int info_command(const std::string& path, std::ostream& out);
-// The time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy.
+// The time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy,Z_bottom.
 int series_command(const std::string& path, std::ostream& out);
 
 struct ForkOptions {
@@ -39,6 +39,7 @@ struct ForkOptions {
   double alpha = 0;
   double tau = 10;
   std::string replicas = "batched";  // or solo
+  std::string plates = "both";       // or top: the plates a pressure pulse pushes (loaded bottom)
   // Optional frames of the perturbed replica: every `frames_every` steps
   // (of the replica's dt / k) from the fork, as PREFIX_NNNNNN.vtp (+ .pvd)
   // or .xyz. Side output only: the CSV is computed exactly as without it.
@@ -69,5 +70,16 @@ struct ExportOptions {
   std::string out;
 };
 int export_command(const ExportOptions& options);
+
+// The z-density profile at time T (a snapshot, or between snapshots the
+// replayed fork state): CSV z,density, one row per bin of width `bin` (grain
+// diameters) from the bottom plate up to the top plate W; z the bin's centre,
+// density the grain centres in the bin over Lx Ly bin.
+struct ProfileOptions {
+  std::string path;
+  double at = 0;
+  double bin = 0.05;
+};
+int profile_command(const ProfileOptions& options, std::ostream& out);
 
 }  // namespace slipfork

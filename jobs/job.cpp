@@ -255,8 +255,9 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   const toml::table* pulses_section = r.section("pulses", !job.relax);
   if (pulses_section) {
   const toml::table& pulses = *pulses_section;
-  r.only(pulses, "pulses", {"omega", "pulses", "kinds", "shapes", "alpha", "tau"});
+  r.only(pulses, "pulses", {"omega", "pulses", "kinds", "shapes", "alpha", "tau", "plates"});
   job.tau = r.number(pulses, "pulses", "tau", 10.0);
+  job.plates = parse_plates(r.string(pulses, "pulses", "plates", std::string("both")), r.origin() + ": key 'pulses.plates'");
   require(job.tau > 0, r, "pulses.tau", "must be > 0");
   job.omegas = r.numbers(pulses, "pulses", "omega");
   if (const toml::node* n = pulses.get("pulses")) {
@@ -390,6 +391,7 @@ std::vector<std::string> conflicting_keys(const SweepJob& stored, const SweepJob
   std::vector<std::string> out;
   if (stored.trajectory != given.trajectory) out.push_back("trajectory.file");
   if (stored.tau != given.tau) out.push_back("pulses.tau");
+  if (stored.plates != given.plates) out.push_back("pulses.plates");
   if (stored.scene.has_value() != given.scene.has_value()) out.push_back("scene");
   else if (stored.scene)
     for (const auto& key : differing_keys(*stored.scene, *given.scene)) out.push_back("scene." + key);

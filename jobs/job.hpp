@@ -52,6 +52,9 @@ struct SweepJob {
   std::vector<PulseShape> shapes;
   std::vector<double> alphas;
   double tau = 10;
+  // pulses.plates: with a loaded bottom plate, whether pressure pulses push
+  // both plates (equal and opposite) or the top only
+  PulsePlates plates = PulsePlates::Both;
   // [relax]: one relaxation replica per fork time
   struct Relax {
     double window = 20;
@@ -91,7 +94,7 @@ void adopt_stored_omegas(std::vector<double>& omegas, const std::vector<double>&
 // frequencies) plus one relaxation replica when [relax] is given.
 std::size_t replicas_per_fork(const SweepJob& job);
 // Keys whose change would invalidate stored results (the scene, the
-// trajectory file, tau), with their differing values named.
+// trajectory file, tau, the pulsed plates), with their differing values named.
 std::vector<std::string> conflicting_keys(const SweepJob& stored, const SweepJob& given);
 
 }  // namespace slipfork

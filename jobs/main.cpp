@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
   info_cmd->add_option("file", info_path, "trajectory file")->required();
 
   std::string series_path;
-  auto* series_cmd = app.add_subcommand("series", "the time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy");
+  auto* series_cmd = app.add_subcommand("series", "the time series as CSV: step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy,Z_bottom");
   series_cmd->add_option("trajectory", series_path, "trajectory file")->required();
 
   ForkOptions fork;
@@ -60,6 +60,9 @@ int main(int argc, char** argv) {
   fork_cmd->add_option("--pulses", fork.pulses, "number of pulses over tau (omega = 2 pi n / tau)");
   fork_cmd->add_option("--alpha", fork.alpha, "amplitude relative to P0 or sigma(t)")->required();
   fork_cmd->add_option("--tau", fork.tau, "duration of the replica (default 10)");
+  fork_cmd->add_option("--plates", fork.plates,
+                       "both (default) or top: which plates a pressure pulse pushes when the bottom plate is loaded "
+                       "(both: equal and opposite forces)");
   fork_cmd->add_option("--replicas", fork.replicas, "batched (default) or solo: how the replica and its reference run; the same bits");
   fork_cmd->add_option("--frames-every", fork.frames_every, "write a frame of the perturbed replica every K of its steps");
   fork_cmd->add_option("--frames", fork.frames, "frame prefix: PREFIX_000000.vtp ... and PREFIX.pvd (or .xyz)");
@@ -71,6 +74,12 @@ int main(int argc, char** argv) {
   relax_cmd->add_option("--at", relax.at, "fork time (whole steps)")->required();
   relax_cmd->add_option("--window", relax.window, "length of the window (default 20)");
   relax_cmd->add_option("--every", relax.every, "steps between correlation points (default 10)");
+
+  ProfileOptions profile;
+  auto* profile_cmd = app.add_subcommand("profile", "the z-density profile at time T: CSV z,density of grain centres");
+  profile_cmd->add_option("trajectory", profile.path, "trajectory file")->required();
+  profile_cmd->add_option("--at", profile.at, "snapshot or fork time (whole steps)")->required();
+  profile_cmd->add_option("--bin", profile.bin, "bin width in grain diameters (default 0.05)");
 
   std::string job_path;
   auto* sweep_cmd = app.add_subcommand("sweep", "run (or continue) a sweep job under mpirun; the built-in demo without a job file");
@@ -120,7 +129,7 @@ int main(int argc, char** argv) {
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
-    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, sweep, table, resonance, spectra or status)\n";
+    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, profile, sweep, table, resonance, spectra or status)\n";
     return kExitBadInput;
   }
   try {
@@ -145,6 +154,7 @@ int main(int argc, char** argv) {
     if (*spectra_cmd) return spectra_command(spectra_path, spectra_omega, std::cout);
     if (*status_cmd) return status_command(status_path, std::cout);
     if (*relax_cmd) return relax_command(relax, std::cout);
+    if (*profile_cmd) return profile_command(profile, std::cout);
   } catch (const InputError& e) {
     std::cerr << "slipfork: " << e.what() << "\n";
     return kExitBadInput;

@@ -177,6 +177,7 @@ TaskResult run_task(const SweepJob& job, const Task& task) {
     p.alpha = spec.alpha;
     p.omega = spec.omega;
     p.tau = job.tau;
+    p.plates = job.plates;
     perturbations.push_back(p);
   }
   // The fork's replicas together: batched by step divisor, one reference per k.

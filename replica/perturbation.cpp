@@ -43,6 +43,14 @@ std::string shape_name(PulseShape shape) {
   return "?";
 }
 
+std::string plates_name(PulsePlates plates) { return plates == PulsePlates::Both ? "both" : "top"; }
+
+PulsePlates parse_plates(const std::string& name, const std::string& what) {
+  if (name == "both") return PulsePlates::Both;
+  if (name == "top") return PulsePlates::Top;
+  throw InputError(what + " '" + name + "': expected both or top");
+}
+
 bool is_pressure(PulseKind kind) { return kind == PulseKind::PressurePlus || kind == PulseKind::PressureMinus; }
 
 double kind_sign(PulseKind kind) {

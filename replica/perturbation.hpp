@@ -8,9 +8,16 @@ namespace slipfork {
 
 enum class PulseKind { PressurePlus, PressureMinus, ShearPlus, ShearMinus };
 enum class PulseShape { Train, Single, Sine };
+// Which plates a pressure pulse pushes when the bottom plate is loaded: both
+// (equal and opposite forces, no net force on the system), or the top only.
+// A fixed bottom plate takes none, whatever this says.
+enum class PulsePlates { Both, Top };
 
 PulseKind parse_kind(const std::string& name);    // P+, P-, sigma+, sigma-; throws InputError
 PulseShape parse_shape(const std::string& name);  // train, single, sine; throws InputError
+std::string plates_name(PulsePlates plates);      // both, top
+// "both" or "top"; InputError naming `what` (the key or flag) otherwise.
+PulsePlates parse_plates(const std::string& name, const std::string& what);
 std::string kind_name(PulseKind kind);
 std::string shape_name(PulseShape shape);
 bool is_pressure(PulseKind kind);
@@ -22,6 +29,7 @@ struct Perturbation {
   double omega = 0;  // angular frequency
   double alpha = 0;  // amplitude relative to P0 (P kinds) or sigma(t) (sigma kinds)
   double tau = 10;   // duration of the replica
+  PulsePlates plates = PulsePlates::Both;
 };
 
 // Omega of n pulses over tau: 2 pi n / tau.

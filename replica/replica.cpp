@@ -29,7 +29,8 @@ Engine::PlateForcing pulse_forcing(const ForkPoint& fork, const Perturbation& pe
 }
 
 void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& perturbation) {
-  engine.set_plate_forcing(pulse_forcing(fork, perturbation, engine.step_count(), engine.dt()));
+  engine.set_plate_forcing(pulse_forcing(fork, perturbation, engine.step_count(), engine.dt()),
+                           perturbation.plates == PulsePlates::Both);
 }
 
 namespace {
@@ -113,7 +114,9 @@ std::vector<ReplicaEnd> run_batch(const ForkPoint& fork, std::int64_t k, double 
   const std::int64_t steps = whole_steps(tau, prototype.dt(), "--tau");
   BatchedEngine batch(prototype, static_cast<int>(pulses.size()));
   for (std::size_t l = 0; l < pulses.size(); ++l)
-    if (pulses[l]) batch.set_plate_forcing(static_cast<int>(l), pulse_forcing(fork, *pulses[l], batch.step_count(), batch.dt()));
+    if (pulses[l])
+      batch.set_plate_forcing(static_cast<int>(l), pulse_forcing(fork, *pulses[l], batch.step_count(), batch.dt()),
+                              pulses[l]->plates == PulsePlates::Both);
   batch.run_steps(steps);
   std::vector<ReplicaEnd> ends(pulses.size());
   for (std::size_t l = 0; l < pulses.size(); ++l) {

@@ -103,7 +103,8 @@ TEST_CASE("series prints the stored time series as CSV with exact numbers", "[ex
   std::istringstream lines(out);
   std::string line;
   std::getline(lines, line);
-  CHECK(line == "step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy");
+  // the columns users' scripts read, then Z_bottom last
+  CHECK(line == "step,t,X,Z,V_x,X_a,sigma,W,kinetic_energy,Z_bottom");
   const Series s = TrajectoryFile(traj).series();
   REQUIRE(s.size() == 21);  // steps 0, 10, ..., 200
   for (std::size_t k = 0; k < s.size(); ++k) {
@@ -112,13 +113,15 @@ TEST_CASE("series prints the stored time series as CSV with exact numbers", "[ex
     std::istringstream fields(line);
     std::string token;
     while (std::getline(fields, token, ',')) v.push_back(std::strtod(token.c_str(), nullptr));
-    REQUIRE(v.size() == 9);
+    REQUIRE(v.size() == 10);
     CHECK(v[0] == static_cast<double>(s.step[k]));
     CHECK(v[1] == s.t[k]);
     CHECK(v[2] == s.X[k]);
     CHECK(v[4] == s.V_x[k]);
     CHECK(v[6] == s.sigma[k]);
     CHECK(v[7] == s.W[k]);
+    CHECK(v[9] == s.Z_bottom[k]);
+    CHECK(v[9] == 0.0);  // a fixed bottom plate, its spheres' centres at z = 0
   }
   fs::remove_all(dir);
 }

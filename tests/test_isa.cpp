@@ -3,7 +3,7 @@
 // same driven trajectory and the same batched sweep, bit for bit, and the
 // batched sweep equals the solo one. On a host without AVX-512 (or AVX2) the
 // higher variants fall back to what it has, so the comparison is weaker there
-// but still holds.
+// but still holds. Both bottom plates, fixed and loaded.
 #include <catch2/catch.hpp>
 
 #include <string>
@@ -22,7 +22,10 @@ TEST_CASE("the AVX-512, AVX2 and baseline kernels give the same driven trajector
   // variant), then forks 15 lanes at k = 1 (7 frequencies x 2 kinds + the
   // reference: one batch of 16) and 2 + the reference at k = 5 (alone) before
   // each of 2 slips.
+  const std::string bottom = GENERATE(as<std::string>{}, "fixed", "loaded");
+  INFO("plates.bottom = " << bottom);
   JobSpec job;
+  *job.scene += "plates.bottom = \"" + bottom + "\"\n";
   job.pulses = "omega = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 300.0]\nkinds = [\"P+\", \"P-\"]\nalpha = [0.02]\ntau = 2.0\n";
   std::map<std::string, std::string> curves, tables;
   for (const std::string isa : {"avx512", "avx2", "baseline", "solo"}) {
