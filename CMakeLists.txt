@@ -44,6 +44,7 @@ add_library(slipfork_core STATIC
   analysis/slips.cpp
   analysis/advance_time.cpp
   analysis/layers.cpp
+  analysis/profile.cpp
   analysis/correlation.cpp
   analysis/spectrum.cpp
   analysis/resonance.cpp
