@@ -10,8 +10,11 @@
 // every velocity and every history spring set to zero (the part a data file
 // cannot carry) is written to FILE and run N steps (default 500), untimed;
 // LAMMPS run from FILE must then give the same plate to rounding.
+// A loaded bottom plate (--set plates.bottom=loaded) is at rest in the
+// lockstep state too, and its height is compared as well.
 // Output: one `name value` pair per line, machine-readable; the line
-// `lammps_vars ...` holds the -var arguments for bench/lammps/fault_read.in.
+// `lammps_vars ...` holds the -var arguments for bench/lammps/fault_read.in
+// (-var bottom fixed|loaded included).
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -93,12 +96,15 @@ int main(int argc, char** argv) {
     std::printf("export_plate_X %.17g\n", plate.X);
     std::printf("export_plate_VX %.17g\n", plate.VX);
     std::printf("export_W %.17g\n", engine.width());
+    const bool loaded = engine.bottom_plate().loaded;
+    std::printf("bottom %s\n", loaded ? "loaded" : "fixed");
+    std::printf("export_bottom_Z %.17g\n", engine.bottom_height());
     std::printf("lammps_vars -var xa0 %.17g -var xoff %.17g -var kn %.17g -var kt %.17g -var gn %.17g"
                 " -var gt %.17g -var mu %.17g -var dt %.17g -var skin %.17g -var kd %.17g -var vd %.17g"
-                " -var load %.17g\n",
+                " -var load %.17g -var bottom %s\n",
                 engine.anchor(), xoff, config.contact.kn, config.kt_resolved(), config.contact.gamma_n,
                 config.contact.gamma_t, config.contact.mu, dt, config.neighbour.skin, config.drive.kd,
-                config.drive.vd, config.load.p0 * config.box.lx * config.box.ly);
+                config.drive.vd, config.load.p0 * config.box.lx * config.box.ly, loaded ? "loaded" : "fixed");
     std::fflush(stdout);
 
     // The timed window, run `repeat` times from copies of the exported state
@@ -211,6 +217,7 @@ int main(int argc, char** argv) {
     std::printf("end_plate_X %.17g\n", plate.X);
     std::printf("end_anchor %.17g\n", engine.anchor());
     std::printf("end_W %.17g\n", engine.width());
+    std::printf("end_bottom_Z %.17g\n", engine.bottom_height());
     std::printf("window_W_min_mean_max %.6f %.6f %.6f\n", w_min, w_sum / static_cast<double>(window), w_max);
     std::printf("end_kinetic_energy_per_grain %.6g\n", engine.kinetic_energy() / p.n_grains);
 
@@ -219,6 +226,7 @@ int main(int argc, char** argv) {
       auto& q = twin.mutable_particles();
       for (int i = 0; i < q.n_grains; ++i) q.vx[i] = q.vy[i] = q.vz[i] = q.wx[i] = q.wy[i] = q.wz[i] = 0;
       twin.mutable_plate().VX = twin.mutable_plate().VZ = 0;
+      twin.mutable_bottom_plate().VZ = 0;  // a loaded bottom plate at rest too (reset_forces places it)
       twin.reset_forces();  // zero history; forces of the state as LAMMPS's setup computes them
       std::ofstream out(lockstep_path);
       slipfork::write_lammps_data(twin, out);
@@ -230,6 +238,9 @@ int main(int argc, char** argv) {
       std::printf("lockstep_plate_X %.17g\n", twin.plate().X);
       std::printf("lockstep_plate_Z %.17g\n", twin.plate().Z);
       std::printf("lockstep_plate_VX %.17g\n", twin.plate().VX);
+      // the bottom plate's height: LAMMPS's xcm(bot,z), constant when it is fixed
+      std::printf("lockstep_bottom_Z %.17g\n", twin.bottom_height());
+      std::printf("lockstep_bottom_VZ %.17g\n", twin.bottom_plate().VZ);
     }
   } catch (const slipfork::InputError& e) {
     std::fprintf(stderr, "bench_engine: %s\n", e.what());

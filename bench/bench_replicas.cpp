@@ -460,7 +460,8 @@ int main(int argc, char** argv) {
         for (std::size_t l = 0; l < lane_pert.size(); ++l)
           if (lane_pert[l])
             batch.set_plate_forcing(static_cast<int>(l),
-                                    slipfork::pulse_forcing(fork, *lane_pert[l], batch.step_count(), batch.dt()));
+                                    slipfork::pulse_forcing(fork, *lane_pert[l], batch.step_count(), batch.dt()),
+                                    lane_pert[l]->plates == slipfork::PulsePlates::Both);
         batch.run_steps(steps);
         return batch;
       };

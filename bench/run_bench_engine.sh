@@ -7,7 +7,9 @@
 # default 20000), REPEAT (timed runs of each program from the same state, the fastest
 # counts; default 3), LOCKSTEP (steps of the lockstep check, default 500), SETS (extra
 # `--set KEY=VALUE` arguments for bench_engine, e.g. SETS="--set grains.n=500"), LMP (LAMMPS
-# executable, default lmp), SKIP_BUILD=1 to use BUILD_DIR as it is.
+# executable, default lmp), SKIP_BUILD=1 to use BUILD_DIR as it is, BOTTOM (plates.bottom:
+# fixed, the default, or loaded: the bottom plate a rigid body free in z under the opposite
+# load; it adds --set plates.bottom=BOTTOM, and the deck runs both plates as one fix rigid).
 #
 # 1. builds bench_engine; 2. bench_engine prepares the scene, drives it to T0, writes the
 #    state as a LAMMPS data file and times slipfork over STEPS steps;
@@ -16,7 +18,7 @@
 # 4. the lockstep check (see bench_engine.cpp) and sanity checks (atom count, plate
 #    height, no blow-up); 5. the ratio. The last line is exactly `speedup_vs_lammps X`
 #    (slipfork steps/s / LAMMPS steps/s); a failed check exits 1 before it.
-# Outputs (data files, full logs) stay in BUILD_DIR/bench_engine_out.
+# Outputs (data files, full logs) stay in BUILD_DIR/bench_engine_out (_loaded for BOTTOM=loaded).
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -26,6 +28,13 @@ T0=${T0:-140}
 STEPS=${STEPS:-20000}
 SETS=${SETS:-}
 LMP=${LMP:-lmp}
+BOTTOM=${BOTTOM:-fixed}
+bench_sets=$SETS  # what bench_engine gets: SETS and the bottom plate's mode
+case "$BOTTOM" in
+  fixed) ;;
+  loaded) bench_sets="$SETS --set plates.bottom=loaded" ;;
+  *) echo "BOTTOM=$BOTTOM: expected fixed or loaded" >&2; exit 2 ;;
+esac
 
 if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
   [[ -f "$build/CMakeCache.txt" ]] || cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release >/dev/null
@@ -36,6 +45,7 @@ command -v "$LMP" >/dev/null || { echo "LAMMPS executable '$LMP' not found" >&2;
 
 # outputs kept for inspection: the data file, both programs' full output
 work="$build/bench_engine_out"
+[[ "$BOTTOM" == fixed ]] || work="${work}_$BOTTOM"
 mkdir -p "$work"
 data="$work/fault.data"
 lockstep_data="$work/lockstep.data"
@@ -45,7 +55,7 @@ REPEAT=${REPEAT:-3}
 echo "== slipfork (bench_engine) =="
 # shellcheck disable=SC2086
 "$build/bench_engine" --t0 "$T0" --steps "$STEPS" --data "$data" \
-  --lockstep-data "$lockstep_data" --lockstep-steps "$LOCKSTEP" --repeat "$REPEAT" $SETS | tee "$work/slipfork.txt"
+  --lockstep-data "$lockstep_data" --lockstep-steps "$LOCKSTEP" --repeat "$REPEAT" $bench_sets | tee "$work/slipfork.txt"
 get() { awk -v k="$1" '$1 == k { print $2; exit }' "$work/slipfork.txt"; }
 sf_rate=$(get slipfork_steps_per_s)
 atoms=$(get atoms)
@@ -77,6 +87,8 @@ read_atoms=$(awk '$2 == "atoms" && $1 ~ /^[0-9]+$/ && !done { print $1; done = 1
 lget() { awk -v k="$1" '$1 == k { print $2; exit }' "$work/lammps.txt"; }
 l_atoms=$(lget lammps_final_atoms)
 l_Z=$(lget lammps_final_plate_Z)
+l_Zb=$(lget lammps_final_bottom_Z)
+l_W=$(awk -v a="$l_Z" -v b="$l_Zb" 'BEGIN { printf "%.17g", a - b }')
 l_ke=$(lget lammps_final_ke)
 l_builds=$(awk '/^Neighbor list builds/ { print $NF; exit }' "$work/lammps.txt")
 l_rate=$(awk -v s="$STEPS" -v t="$loop" 'BEGIN { printf "%.1f", s / t }')
@@ -95,9 +107,10 @@ echo "lammps_cpu_use $(awk '/CPU use with/ { print $1; exit }' "$work/lammps.txt
 echo "slipfork_neighbour_builds $(get neighbour_builds)"
 echo "slipfork_cpu_use_percent $(get slipfork_cpu_use_percent)%"
 echo "plate_W_export $sf_W0"
-echo "plate_W_end slipfork $sf_W lammps $l_Z"
-echo "reproduce: T0=$T0 STEPS=$STEPS REPEAT=$REPEAT LOCKSTEP=$LOCKSTEP${SETS:+ SETS=\"$SETS\"} bench/run_bench_engine.sh $build"
-echo "reproduce LAMMPS alone: $build/bench_engine --t0 $T0 --steps $STEPS --data $data $SETS && $lmp_cmd"
+echo "plate_W_end slipfork $sf_W lammps $l_W"
+echo "bottom_Z_end slipfork $(get end_bottom_Z) lammps $l_Zb"
+echo "reproduce: BOTTOM=$BOTTOM T0=$T0 STEPS=$STEPS REPEAT=$REPEAT LOCKSTEP=$LOCKSTEP${SETS:+ SETS=\"$SETS\"} bench/run_bench_engine.sh $build"
+echo "reproduce LAMMPS alone: $build/bench_engine --t0 $T0 --steps $STEPS --data $data $bench_sets && $lmp_cmd"
 
 # Lockstep: from the exported positions with every velocity and history spring at zero
 # (nothing a data file cannot carry), both programs must give the same plate to rounding
@@ -106,8 +119,12 @@ echo "reproduce LAMMPS alone: $build/bench_engine --t0 $T0 --steps $STEPS --data
 OMP_NUM_THREADS=1 "$LMP" -in "$root/bench/lammps/fault_read.in" -log none -var data "$lockstep_data" \
   -var steps "$LOCKSTEP" $vars > "$work/lammps_lockstep.txt" 2>&1 \
   || { cat "$work/lammps_lockstep.txt"; echo "LAMMPS lockstep run failed" >&2; exit 1; }
+lsget() { awk -v k="$1" '$1 == k { print $2; exit }' "$work/lammps_lockstep.txt"; }
 for q in X Z VX; do
-  echo "lockstep_${q}_after_${LOCKSTEP}_steps slipfork $(get lockstep_plate_$q) lammps $(awk -v k=lammps_final_plate_$q '$1 == k { print $2; exit }' "$work/lammps_lockstep.txt")"
+  echo "lockstep_${q}_after_${LOCKSTEP}_steps slipfork $(get lockstep_plate_$q) lammps $(lsget lammps_final_plate_$q)"
+done
+for q in Z VZ; do
+  echo "lockstep_bottom_${q}_after_${LOCKSTEP}_steps slipfork $(get lockstep_bottom_$q) lammps $(lsget lammps_final_bottom_$q)"
 done
 
 # Sanity: LAMMPS read every atom, lost none, and its plate sits where slipfork's does
@@ -116,14 +133,18 @@ fail=0
 check() { if ! awk "BEGIN { exit !($1) }"; then echo "SANITY FAIL: $2" >&2; fail=1; else echo "sanity ok: $2"; fi; }
 check "$read_atoms == $atoms" "LAMMPS read $read_atoms atoms, slipfork exported $atoms"
 check "$l_atoms == $atoms" "LAMMPS has $l_atoms atoms at the end"
-check "$l_Z > 0.9 * $sf_W0 && $l_Z < 1.1 * $sf_W0" "LAMMPS plate height $l_Z within 10% of W at export $sf_W0"
+check "$l_W > 0.9 * $sf_W0 && $l_W < 1.1 * $sf_W0" "LAMMPS plate height $l_W within 10% of W at export $sf_W0"
 check "$sf_W > 0.9 * $sf_W0 && $sf_W < 1.1 * $sf_W0" "slipfork plate height $sf_W within 10% of W at export"
 check "$l_ke < 1.0 * $atoms" "LAMMPS kinetic energy $l_ke bounded (no blow-up)"
 for q in X Z; do
   a=$(get lockstep_plate_$q)
-  b=$(awk -v k=lammps_final_plate_$q '$1 == k { print $2; exit }' "$work/lammps_lockstep.txt")
+  b=$(lsget lammps_final_plate_$q)
   check "($a - $b) < 1e-9 && ($b - $a) < 1e-9" "lockstep plate $q agrees to 1e-9 after $LOCKSTEP steps"
 done
+# the bottom plate's height (0 = 0 for a fixed one), with the same tolerance
+a=$(get lockstep_bottom_Z)
+b=$(lsget lammps_final_bottom_Z)
+check "($a - $b) < 1e-9 && ($b - $a) < 1e-9" "lockstep bottom plate Z agrees to 1e-9 after $LOCKSTEP steps ($BOTTOM)"
 [[ $fail == 0 ]] || exit 1
 
 awk -v a="$sf_rate" -v b="$l_rate" 'BEGIN { printf "speedup_vs_lammps %.2f\n", a / b }'

@@ -93,7 +93,7 @@ class BatchedEngine {
   // The extra plate force of one lane (a perturbation); lanes without one
   // evaluate none, like an Engine without forcing. bottom_too as
   // Engine::set_plate_forcing's.
-  void set_plate_forcing(int lane, Engine::PlateForcing forcing, bool bottom_too = false);
+  void set_plate_forcing(int lane, Engine::PlateForcing forcing, bool bottom_too);
 
   // Advances every lane by one step; SimulationError when any lane's guard
   // fires (the caller reruns the lanes alone to learn which and why).

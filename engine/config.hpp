@@ -55,7 +55,7 @@ struct Config {
     double jitter = 0.1;    // each sphere displaced uniformly by +-jitter/2 in x and y
     double diameter = 1.0;  // plate sphere diameter
     double sphere_mass = 1.0;
-    BottomPlateMode bottom = BottomPlateMode::Fixed;  // a plate's mass is the sum of its spheres'
+    BottomPlateMode bottom = BottomPlateMode::Loaded;  // a plate's mass is the sum of its spheres'
   } plates;
   struct {
     double dt = 5e-3;

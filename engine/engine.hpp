@@ -55,7 +55,7 @@ class Engine {
   // bottom_too, a loaded bottom plate takes the opposite of its z component,
   // so the pair of forces adds no net force to the system.
   using PlateForcing = std::function<void(std::int64_t step, double& fx, double& fz)>;
-  void set_plate_forcing(PlateForcing forcing, bool bottom_too = false) {
+  void set_plate_forcing(PlateForcing forcing, bool bottom_too) {
     forcing_ = std::move(forcing);
     forcing_bottom_ = bottom_too && bottom_.loaded;
   }

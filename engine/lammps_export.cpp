@@ -43,9 +43,16 @@ double sphere_density(double mass, double diameter) {
 // for a top sphere offset_x + X (so LAMMPS's xcm(top,x) is X plus the mean
 // offset_x). The contact history springs cannot be stored in a data file:
 // LAMMPS starts with every tangential spring at zero.
+//
+// The header comment line `# plates.bottom = fixed|loaded ...` says which
+// bottom plate the state has (the import takes plates.bottom from it). A
+// loaded bottom plate adds ", bottom Z = Z_bottom" at the end of the title
+// line, the bottom spheres' velocity (0, 0, V_Z) and room below the plate in
+// z as above it (it moves).
 void write_lammps_data(const Engine& engine, std::ostream& out) {
   const Particles& p = engine.particles();
   const TopPlate& plate = engine.plate();
+  const BottomPlate& bottom = engine.bottom_plate();
   const SceneGeometry& g = engine.geometry();
   const Config& c = engine.config();
   const double lx = c.box.lx, ly = c.box.ly;
@@ -68,12 +75,19 @@ void write_lammps_data(const Engine& engine, std::ostream& out) {
   // The title line carries what bench/lammps/fault_read.in needs besides the
   // atoms: its -var xa0 (the anchor) and -var xoff (xcm(top,x) - X).
   write_formatted(out,
-       "LAMMPS data file from slipfork: step %lld, t = %.17g, plate X = %.17g, xa0 = %.17g, xoff = %.17g\n\n",
+       "LAMMPS data file from slipfork: step %lld, t = %.17g, plate X = %.17g, xa0 = %.17g, xoff = %.17g",
        static_cast<long long>(engine.step_count()), engine.time(), plate.X, engine.anchor(), xoff);
+  // a comment to LAMMPS; the import takes plates.bottom from it (engine/lammps_import.hpp)
+  if (bottom.loaded) {
+    write_formatted(out, ", bottom Z = %.17g\n\n", bottom.Z);
+    out << "# plates.bottom = loaded: type 1 is one rigid body moving in z only, pushed up by P0 Lx Ly\n";
+  } else {
+    out << "\n\n# plates.bottom = fixed: type 1 never moves\n";
+  }
   write_formatted(out, "%d atoms\n3 atom types\n\n", n);
   write_formatted(out, "%.17g %.17g xlo xhi\n", 0.0, lx);
   write_formatted(out, "%.17g %.17g ylo yhi\n", 0.0, ly);
-  write_formatted(out, "%.17g %.17g zlo zhi\n\n", zmin - 1.0, zmax + margin);
+  write_formatted(out, "%.17g %.17g zlo zhi\n\n", zmin - (bottom.loaded ? margin : 1.0), zmax + margin);
 
   out << "Atoms # sphere\n\n";
   for (int i = 0; i < n; ++i) {
@@ -107,8 +121,10 @@ void write_lammps_data(const Engine& engine, std::ostream& out) {
     if (i < ng)
       write_formatted(out, "%d %.17g %.17g %.17g %.17g %.17g %.17g\n", i + 1, p.vx[i], p.vy[i], p.vz[i], p.wx[i], p.wy[i],
            p.wz[i]);
-    else if (i < first_top)
+    else if (i < first_top && !bottom.loaded)
       write_formatted(out, "%d 0 0 0 0 0 0\n", i + 1);
+    else if (i < first_top)
+      write_formatted(out, "%d 0 0 %.17g 0 0 0\n", i + 1, bottom.VZ);
     else
       write_formatted(out, "%d %.17g 0 %.17g 0 0 0\n", i + 1, plate.VX, plate.VZ);
   }

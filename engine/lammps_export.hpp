@@ -8,7 +8,9 @@
 namespace slipfork {
 
 // Types: 1 bottom plate, 2 grains, 3 top plate. Velocities and angular
-// velocities included; every number with 17 significant digits.
+// velocities included; every number with 17 significant digits. A loaded
+// bottom plate is marked by the header comment `# plates.bottom = loaded`
+// (see lammps_export.cpp); its spheres carry its V_Z.
 void write_lammps_data(const Engine& engine, std::ostream& out);
 
 }  // namespace slipfork

@@ -98,6 +98,25 @@ double mass_of(double density, double d) {
 
 const char* type_name(int type) { return type == 1 ? "bottom plate sphere" : type == 2 ? "grain" : "top plate sphere"; }
 
+// A header comment `plates.bottom = VALUE[: free text]` (the export's marker
+// of a loaded bottom plate); any other comment is nobody's business.
+void read_bottom_marker(const Reader& r, const std::string& comment, int ln, LammpsData& data) {
+  const std::string key = "plates.bottom";
+  if (comment.compare(0, key.size(), key) != 0) return;
+  std::string rest = trim(comment.substr(key.size()));
+  if (!rest.empty() && rest[0] != '=') return;  // plates.bottomless: not the key
+  if (rest.empty()) r.fail(ln, "comment '# " + comment + "': expected '# plates.bottom = loaded' (or fixed)");
+  std::string value = trim(rest.substr(1));
+  value = trim(value.substr(0, value.find(':')));
+  if (value.size() >= 2 && value.front() == '"' && value.back() == '"') value = value.substr(1, value.size() - 2);
+  if (value != "loaded" && value != "fixed")
+    r.fail(ln, "plates.bottom = '" + value + "' in the header comment: expected \"fixed\" or \"loaded\"");
+  if (data.bottom_line)
+    r.fail(ln, "a second '# plates.bottom' comment (first at line " + std::to_string(data.bottom_line) + ")");
+  data.bottom_line = ln;
+  data.bottom = value == "loaded" ? BottomPlateMode::Loaded : BottomPlateMode::Fixed;
+}
+
 }  // namespace
 
 LammpsData read_lammps_data(const std::string& path) {
@@ -134,6 +153,7 @@ LammpsData read_lammps_data(const std::string& path) {
     const std::string& raw = lines[k];
     const auto hash = raw.find('#');
     const std::string body = trim(hash == std::string::npos ? raw : raw.substr(0, hash));
+    if (section.empty() && hash != std::string::npos) read_bottom_marker(r, trim(raw.substr(hash + 1)), ln, data);
     if (body.empty()) continue;
     const auto t = tokens(body);
     if (!numeric_start(t[0])) {
@@ -288,6 +308,11 @@ Config config_for_data(const LammpsData& data, Config c, const std::set<std::str
   take("grains.n", c.grains.n, grains, std::to_string(grains) + " grains");
   take("plates.diameter", c.plates.diameter, d, "plate sphere diameter " + num(d) + " at line " + std::to_string(plate->line));
   take("plates.sphere_mass", c.plates.sphere_mass, m, "plate sphere mass " + num(m) + " at line " + std::to_string(plate->line));
+  if (data.bottom_line) {
+    const bool loaded = data.bottom == BottomPlateMode::Loaded;
+    take("plates.bottom", c.plates.bottom, data.bottom,
+         std::string(loaded ? "a loaded" : "a fixed") + " bottom plate, line " + std::to_string(data.bottom_line));
+  }
   validate(c);
   return c;
 }
@@ -295,8 +320,10 @@ Config config_for_data(const LammpsData& data, Config c, const std::set<std::str
 Engine engine_from_data(const LammpsData& data, const Config& c) {
   const Reader r(data.path);
   const double lx = c.box.lx, ly = c.box.ly;
+  const bool loaded = c.plates.bottom == BottomPlateMode::Loaded;
   const DataAtom* first_plate = nullptr;
   const DataAtom* first_top = nullptr;
+  const DataAtom* first_bottom = nullptr;
   double bottom_top = -std::numeric_limits<double>::infinity();
   const double delta = c.grains.polydispersity;
   for (const auto& a : data.atoms) {
@@ -315,8 +342,13 @@ Engine engine_from_data(const LammpsData& data, const Config& c) {
                          " and density " + num(a.density) + ", unlike the plate sphere at line " + std::to_string(first_plate->line) +
                          ": the plates' spheres share one diameter and one density");
     if (a.type == 1) {
-      if (a.vx != 0 || a.vy != 0 || a.vz != 0 || a.wx != 0 || a.wy != 0 || a.wz != 0)
+      if (!first_bottom) first_bottom = &a;
+      if (!loaded && (a.vx != 0 || a.vy != 0 || a.vz != 0 || a.wx != 0 || a.wy != 0 || a.wz != 0))
         r.fail(a.line, "bottom plate sphere " + std::to_string(a.id) + " moves: the bottom plate is fixed (velocities 0)");
+      if (loaded && (a.vz != first_bottom->vz || a.vx != 0 || a.vy != 0 || a.wx != 0 || a.wy != 0 || a.wz != 0))
+        r.fail(a.line, "bottom plate sphere " + std::to_string(a.id) +
+                           " moves unlike the others: the loaded bottom plate is one rigid body moving in z only (one vz, "
+                           "vx = vy = 0, no spin)");
       bottom_top = std::max(bottom_top, a.z);
     } else {
       if (!first_top) first_top = &a;
@@ -457,6 +489,9 @@ Engine engine_from_data(const LammpsData& data, const Config& c) {
     }
     auto& plate = probe.mutable_plate();
     plate.X = s.X, plate.Z = s.Z, plate.VX = s.VX, plate.VZ = s.VZ;
+    // a loaded bottom plate: at the Z its constructor takes from the
+    // geometry (the mean of the spheres' z), moving at their common vz
+    if (loaded) probe.mutable_bottom_plate().VZ = first_bottom->vz;
     probe.reset_forces();
     const Particles& q = probe.particles();
     s.fx.assign(q.fx.begin(), q.fx.begin() + ng);
@@ -468,6 +503,10 @@ Engine engine_from_data(const LammpsData& data, const Config& c) {
     // the drive spring is unstretched: it adds nothing at t = 0
     s.FX = probe.plate().FX;
     s.FZ = probe.plate().FZ;
+    if (loaded) {
+      const BottomPlate& b = probe.bottom_plate();
+      s.bottom_plate = {b.Z, b.VZ, b.FZ, b.Z};  // Z, VZ, FZ, Z at the build (the list is built now)
+    }
   }
   Engine engine(c, std::move(g));
   engine.restore(s);

@@ -10,8 +10,16 @@
 //  - types 1 bottom plate, 2 grains, 3 top plate, each present at least once;
 //  - every atom inside the periodic box, 0 <= x < LX, 0 <= y < LY;
 //  - the plate spheres share one diameter and one density; the bottom plate
-//    is at rest; the top plate's spheres share one z (the plate's Z) and one
-//    velocity (V_X, 0, V_Z) with no spin (it is one rigid body);
+//    is at rest (plates.bottom = "fixed"), or, loaded, its spheres share one
+//    velocity (0, 0, V_Z) with no spin; the top plate's spheres share one z
+//    (the plate's Z) and one velocity (V_X, 0, V_Z) with no spin (it is one
+//    rigid body);
+//  - plates.bottom: the header comment line `# plates.bottom = loaded`
+//    (anything after the value, from a ':' on, is free text; "fixed" is read
+//    too, other values are refused) takes the key from the file, like
+//    grains.n below; a file without it leaves the key to the configuration
+//    (default "fixed"; --set plates.bottom=loaded makes the file's bottom
+//    plate a loaded one). Other comments are ignored, as LAMMPS does;
 //  - grains strictly between the plates: above the highest bottom sphere
 //    centre and below the top plate's Z;
 //  - grain diameters within [1 - delta, 1 + delta] (grains.polydispersity);
@@ -23,7 +31,10 @@
 // (density pi/6 d^3), velocities and angular velocities; plates.diameter and
 // plates.sphere_mass; grains.n. The top plate's spheres give Z, V_X, V_Z and
 // the plate shape: with the convention X = 0 at t = 0, each sphere's x
-// offset is its unwrapped x (x + ix LX). The bottom plate's and top plate's
+// offset is its unwrapped x (x + ix LX). A loaded bottom plate's spheres
+// give its V_Z; its Z is their mean z as the engine computes it from the
+// geometry (the sum of z_k / Nb), each sphere at Z + (z_k - Z), which is z_k
+// (exactly so for a flat plate, as slipfork's are). The bottom plate's and top plate's
 // y image flags are ignored (the plates do not move in y), so are all iz.
 // The order of the atoms by id is kept within each type: grains, bottom and
 // top spheres are the engine's particles in id order. The title line is a
@@ -62,14 +73,19 @@ struct LammpsData {
   int box_line_x = 0, box_line_y = 0;  // lines of `xlo xhi` and `ylo yhi`
   std::vector<DataAtom> atoms;
   bool has_velocities = false;
+  // the header comment `# plates.bottom = VALUE`, if any: its line (0: none)
+  // and the mode it names
+  int bottom_line = 0;
+  BottomPlateMode bottom = BottomPlateMode::Fixed;
 };
 
 LammpsData read_lammps_data(const std::string& path);
 
 // The configuration of a from-data trajectory: `asked` with grains.n,
-// plates.diameter and plates.sphere_mass taken from the file (a key among
-// `given` with another value is refused), box.lx and box.ly checked against
-// the file's box. Validated.
+// plates.diameter and plates.sphere_mass taken from the file, and
+// plates.bottom where the file marks it (a key among `given` with another
+// value is refused), box.lx and box.ly checked against the file's box.
+// Validated.
 Config config_for_data(const LammpsData& data, Config asked, const std::set<std::string>& given);
 
 // The engine at t = 0 of the new trajectory: the file's state after the

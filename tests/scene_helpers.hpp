@@ -17,7 +17,8 @@ inline double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[
 inline double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
 
 // The paper's contact law and dt in a small periodic box with no normal load
-// (p0 = 0), so an empty or far-away top plate stays where it is; the drive
+// (p0 = 0), so an empty or far-away top plate stays where it is, and a fixed
+// bottom plate (its spheres of infinite mass); the drive
 // spring is off in a fresh Engine (set_drive_spring is never called).
 inline slipfork::Config small_config(double lx, double ly) {
   slipfork::Config c;
@@ -25,6 +26,7 @@ inline slipfork::Config small_config(double lx, double ly) {
   c.box.ly = ly;
   c.load.p0 = 0.0;
   c.drive.vd = 0.0;
+  c.plates.bottom = slipfork::BottomPlateMode::Fixed;  // plate spheres of infinite mass
   slipfork::validate(c);
   return c;
 }

@@ -32,7 +32,9 @@ namespace fs = std::filesystem;
 // A sweep job; each section is its body, std::nullopt leaves it out.
 struct JobSpec {
   std::optional<std::string> trajectory = "file = \"traj.h5\"\nuntil = 60.0\nsnapshot_every = 5.0\n";
-  std::optional<std::string> scene = "grains.n = 200\nbox.lx = 8.0\nbox.ly = 5.0\ndrive.vd = 0.1\n";
+  // the fixed bottom plate: the slips, windows and refinements these jobs
+  // expect were chosen on it (test_isa runs a loaded one too)
+  std::optional<std::string> scene = "grains.n = 200\nbox.lx = 8.0\nbox.ly = 5.0\ndrive.vd = 0.1\nplates.bottom = \"fixed\"\n";
   std::optional<std::string> slips = "min_size = 0.0005\ncount = 2\n";
   std::optional<std::string> forks = "window = 2.0\nspacing = 0.5\n";
   std::optional<std::string> pulses =

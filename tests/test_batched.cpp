@@ -64,7 +64,8 @@ std::vector<SoloRun> check_lanes_equal_solo(const ForkPoint& fork, std::int64_t 
   auto* batch = new BatchedEngine(prototype, lanes);
   const int offset = with_reference ? 1 : 0;
   for (std::size_t n = 0; n < pulses.size(); ++n)
-    batch->set_plate_forcing(offset + static_cast<int>(n), pulse_forcing(fork, pulses[n], batch->step_count(), batch->dt()));
+    batch->set_plate_forcing(offset + static_cast<int>(n), pulse_forcing(fork, pulses[n], batch->step_count(), batch->dt()),
+                             pulses[n].plates == PulsePlates::Both);
   batch->run_steps(steps);
   std::vector<SoloRun> solo;
   for (int l = 0; l < lanes; ++l) {

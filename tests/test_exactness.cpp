@@ -34,9 +34,12 @@ DynamicState through_file(const Engine& engine, const fs::path& path) {
 }  // namespace
 
 TEST_CASE("a resumed engine equals the uninterrupted run bit for bit at every kind of cut", "[exactness]") {
-  // A thin skin makes rebuilds frequent enough to cut next to one.
+  // A thin skin makes rebuilds frequent enough to cut next to one. The fixed
+  // bottom: this scene slips within the 4000 steps (with a loaded one it
+  // sticks that long; tests/test_loaded_bottom.cpp resumes it).
   auto overrides = small_scene_overrides();
   overrides.push_back("neighbour.skin=0.01");
+  overrides.push_back("plates.bottom=fixed");
   const Config config = load_config("", overrides);
   Engine reference = prepare(config);
   const SceneGeometry geometry = reference.geometry();

@@ -2,6 +2,8 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -16,10 +18,20 @@ using namespace slipfork;
 using namespace slipfork::testing;
 namespace fs = std::filesystem;
 
+namespace {
+std::string text_of(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+}  // namespace
+
 TEST_CASE("export writes a LAMMPS data file whose numbers round-trip the snapshot exactly", "[export]") {
   const fs::path dir = scratch_dir("export");
   const std::string traj = (dir / "t.h5").string(), data = (dir / "t.data").string();
-  REQUIRE(run_slipfork("run --set grains.n=200 --set box.lx=8 --set box.ly=5 --until 2 --snapshot-every 1 --out " + traj) == 0);
+  REQUIRE(run_slipfork("run --set grains.n=200 --set box.lx=8 --set box.ly=5 --set plates.bottom=fixed --until 2 "
+                       "--snapshot-every 1 --out " + traj) == 0);
   std::string err;
   REQUIRE(run_slipfork("export " + traj + " --at 1 --format lammps-data -o " + data, &err) == 0);
 
@@ -91,13 +103,85 @@ TEST_CASE("export writes a LAMMPS data file whose numbers round-trip the snapsho
   CHECK(grains == p.n_grains);
   CHECK(bottom == p.n_bottom);
   CHECK(top == p.n_top);
+  // a fixed bottom plate: its marker, its spheres at rest
+  CHECK(text_of(data).find("\n# plates.bottom = fixed") != std::string::npos);
+  for (int k = p.n_grains; k < p.first_top(); ++k)
+    for (const double v : velocities[k]) CHECK(v == 0.0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("export of a loaded bottom plate: the marker, its spheres' V_Z and z, 17 digits", "[export]") {
+  const fs::path dir = scratch_dir("export_loaded");
+  const std::string traj = (dir / "t.h5").string(), data = (dir / "t.data").string();
+  REQUIRE(run_slipfork("run --set grains.n=200 --set box.lx=8 --set box.ly=5 --set plates.bottom=loaded --until 2 "
+                       "--snapshot-every 1 --out " + traj) == 0);
+  REQUIRE(run_slipfork("export " + traj + " --at 2 --format lammps-data -o " + data) == 0);
+  TrajectoryFile file(traj);
+  const Config& config = file.header().config;
+  REQUIRE(config.plates.bottom == BottomPlateMode::Loaded);
+  Engine engine(config, file.geometry());
+  engine.restore(file.snapshot(std::llround(2.0 / config.run.dt)));
+  const Particles& p = engine.particles();
+  const BottomPlate& b = engine.bottom_plate();
+  REQUIRE(b.VZ != 0.0);
+
+  std::istringstream in(text_of(data));
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  REQUIRE(lines.size() > 4);
+  char tail[64];
+  std::snprintf(tail, sizeof tail, ", bottom Z = %.17g", b.Z);
+  CHECK(lines[0].size() > std::strlen(tail));
+  CHECK(lines[0].substr(lines[0].size() - std::strlen(tail)) == tail);
+  CHECK(lines[1].empty());
+  CHECK(lines[2].rfind("# plates.bottom = loaded", 0) == 0);
+  CHECK(lines[3] == std::to_string(p.total()) + " atoms");
+  std::size_t k = 0;
+  while (lines[k].rfind("Atoms", 0) != 0) ++k;
+  int bottom = 0;
+  for (int i = p.n_grains; i < p.first_top(); ++i) {
+    INFO("bottom sphere " << i);
+    std::istringstream a(lines[k + 2 + i]);
+    long id, type;
+    double d, rho, x, y, z;
+    a >> id >> type >> d >> rho >> x >> y >> z;
+    CHECK(id == i + 1);
+    CHECK(type == 1);
+    CHECK(x == p.x[i]);
+    CHECK(y == p.y[i]);
+    CHECK(z == p.z[i]);
+    CHECK(z == b.Z + b.offset_z[i - p.n_grains]);
+    ++bottom;
+  }
+  CHECK(bottom == p.n_bottom);
+  while (lines[k] != "Velocities") ++k;
+  for (int i = 0; i < p.total(); ++i) {
+    std::istringstream v(lines[k + 2 + i]);
+    long id;
+    double vx, vy, vz, wx, wy, wz;
+    v >> id >> vx >> vy >> vz >> wx >> wy >> wz;
+    REQUIRE(id == i + 1);
+    if (i < p.n_grains) {
+      CHECK(vz == p.vz[i]);
+    } else if (i < p.first_top()) {
+      INFO("bottom sphere " << i);
+      CHECK(vx == 0.0);
+      CHECK(vy == 0.0);
+      CHECK(vz == b.VZ);  // 17 digits: the same double
+      CHECK((wx == 0.0 && wy == 0.0 && wz == 0.0));
+    } else {
+      CHECK(vx == engine.plate().VX);
+      CHECK(vz == engine.plate().VZ);
+    }
+  }
   fs::remove_all(dir);
 }
 
 TEST_CASE("series prints the stored time series as CSV with exact numbers", "[export]") {
   const fs::path dir = scratch_dir("series");
   const std::string traj = (dir / "t.h5").string();
-  REQUIRE(run_slipfork("run --set grains.n=200 --set box.lx=8 --set box.ly=5 --until 1 --series-every 10 --out " + traj) == 0);
+  REQUIRE(run_slipfork("run --set grains.n=200 --set box.lx=8 --set box.ly=5 --set plates.bottom=fixed --until 1 "
+                       "--series-every 10 --out " + traj) == 0);
   std::string out;
   REQUIRE(run_slipfork("series " + traj, nullptr, &out) == 0);
   std::istringstream lines(out);

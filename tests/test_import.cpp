@@ -57,8 +57,9 @@ std::string join(const std::vector<std::string>& f) {
   return s;
 }
 
-// The small scene of the other tests: 200 grains, box 8 x 5.
-const std::string kScene = "--set grains.n=200 --set box.lx=8 --set box.ly=5 --set drive.vd=0.1";
+// The small scene of the other tests: 200 grains, box 8 x 5, a fixed bottom
+// plate (the loaded one has its own tests below).
+const std::string kScene = "--set grains.n=200 --set box.lx=8 --set box.ly=5 --set drive.vd=0.1 --set plates.bottom=fixed";
 const std::string kBox = "--set box.lx=8 --set box.ly=5 --set drive.vd=0.1";
 
 // A small trajectory and its export at t = 2 (moving grains: velocities
@@ -234,6 +235,8 @@ TEST_CASE("bad data files exit 2 naming the line and create no trajectory", "[im
     f[field] = value;
     lines[at] = join(f);
   };
+  std::size_t atoms_count = 0;  // the header line "N atoms"
+  while (good[atoms_count].find(" atoms") == std::string::npos) ++atoms_count;
   // the first bottom-plate sphere: after the grains
   std::size_t first_bottom = first_grain;
   while (fields(good[first_bottom])[1] != "1") ++first_bottom;
@@ -266,7 +269,7 @@ TEST_CASE("bad data files exit 2 naming the line and create no trajectory", "[im
          grain_field(l, second_grain, 6, std::to_string(std::stod(g1[6]) + 0.05));
        },
        first_grain, "above guard.max_overlap"},
-      {"atom count", [&](auto& l) { l[2] = "281 atoms"; }, good.size() - 1, "the header says 281 atoms"},
+      {"atom count", [&](auto& l) { l[atoms_count] = "281 atoms"; }, good.size() - 1, "the header says 281 atoms"},
       {"too few fields",
        [&](auto& l) {
          const auto f = fields(l[second_grain]);
@@ -326,5 +329,251 @@ TEST_CASE("a top plate carried many boxes away still round-trips its wrapped pos
     CHECK(a.substr(a.find('\n')) == b.substr(b.find('\n')));
     CHECK(imported.plate().X == 0.0);
   }
+  fs::remove_all(dir);
+}
+
+namespace {
+
+// The same scene with a loaded bottom plate, exported at t = 2 (the plate
+// moves: its V_Z is not zero), made once for the tests below.
+const Exported& exported_loaded() {
+  static Exported x;
+  if (x.dir.empty()) {
+    x.dir = scratch_dir("import_loaded");
+    x.traj = x.dir / "source.h5";
+    x.data = x.dir / "source.data";
+    REQUIRE(run_slipfork("run " + kScene + " --set plates.bottom=loaded --until 2 --snapshot-every 1 --out " + x.traj.string()) == 0);
+    REQUIRE(run_slipfork("export " + x.traj.string() + " --at 2 --format lammps-data -o " + x.data.string()) == 0);
+  }
+  return x;
+}
+
+// Index (0-based) of the Velocities line of atom `id`.
+std::size_t velocity_line(const std::vector<std::string>& lines, std::size_t id) {
+  std::size_t v = 0;
+  while (lines[v] != "Velocities") ++v;
+  return v + 1 + id;
+}
+
+}  // namespace
+
+TEST_CASE("a loaded bottom plate: export and import give back the positions, velocities and plate state", "[import]") {
+  const Exported& e = exported_loaded();
+  TrajectoryFile file(e.traj.string());
+  const Config& config = file.header().config;
+  REQUIRE(config.plates.bottom == BottomPlateMode::Loaded);
+  Engine source(config, file.geometry());
+  source.restore(file.snapshot(std::llround(2.0 / config.run.dt)));
+  const BottomPlate& sb = source.bottom_plate();
+  REQUIRE(sb.loaded);
+  REQUIRE(sb.VZ != 0.0);  // a velocity worth carrying
+  std::ostringstream first;
+  write_lammps_data(source, first);
+  CHECK(first.str() == read_text(e.data));  // the CLI's export is the same bytes
+
+  // In process: parse without any key given; plates.bottom comes from the file.
+  const LammpsData parsed = read_lammps_data(e.data.string());
+  CHECK(parsed.bottom_line == 3);  // the marker right after the title
+  CHECK(parsed.bottom == BottomPlateMode::Loaded);
+  Config asked = config;
+  asked.plates.bottom = BottomPlateMode::Fixed;  // not given: the file's marker wins
+  const Config c = config_for_data(parsed, asked, {});
+  CHECK(c.plates.bottom == BottomPlateMode::Loaded);
+  const Engine imported = engine_from_data(parsed, c);
+  const Particles &p = source.particles(), &q = imported.particles();
+  REQUIRE(q.total() == p.total());
+  REQUIRE(q.n_bottom == p.n_bottom);
+  const double lx = config.box.lx, ly = config.box.ly;
+  for (int i = 0; i < p.n_grains; ++i) {
+    INFO("grain " << i);
+    // 17 digits: the same doubles; x and y up to the export's wrap
+    CHECK(q.x[i] + lx * q.image_x[i] == Approx(p.x[i] + lx * p.image_x[i]).margin(1e-12));
+    CHECK(q.y[i] + ly * q.image_y[i] == Approx(p.y[i] + ly * p.image_y[i]).margin(1e-12));
+    CHECK(q.z[i] == p.z[i]);
+    CHECK(q.vx[i] == p.vx[i]);
+    CHECK(q.vy[i] == p.vy[i]);
+    CHECK(q.vz[i] == p.vz[i]);
+    CHECK(q.wx[i] == p.wx[i]);
+    CHECK(q.wy[i] == p.wy[i]);
+    CHECK(q.wz[i] == p.wz[i]);
+  }
+  const BottomPlate& qb = imported.bottom_plate();
+  REQUIRE(qb.loaded);
+  CHECK(qb.mass == sb.mass);
+  CHECK(qb.VZ == sb.VZ);
+  // Z is the mean of the spheres' z as the engine's constructor sums it, so
+  // the spheres sit exactly where the file puts them; that mean is the
+  // source's Z to rounding.
+  double mean = 0;
+  for (int k = 0; k < p.n_bottom; ++k) mean += p.z[p.n_grains + k] / p.n_bottom;
+  CHECK(qb.Z == mean);
+  CHECK(qb.Z == Approx(sb.Z).epsilon(1e-14));
+  CHECK(imported.bottom_height() == qb.Z);
+  for (int k = 0; k < p.n_bottom; ++k) {
+    const int i = p.n_grains + k;
+    INFO("bottom sphere " << k);
+    CHECK(q.x[i] == p.x[i]);
+    CHECK(q.y[i] == p.y[i]);
+    CHECK(q.z[i] == p.z[i]);
+    CHECK(q.vz[i] == sb.VZ);
+    CHECK(qb.Z + qb.offset_z[k] == p.z[i]);
+  }
+  CHECK(imported.plate().Z == source.plate().Z);
+  CHECK(imported.plate().VX == source.plate().VX);
+  CHECK(imported.plate().VZ == source.plate().VZ);
+  const DynamicState s = imported.capture();
+  REQUIRE(s.bottom_plate.size() == 4);
+  CHECK(s.bottom_plate[0] == qb.Z);
+  CHECK(s.bottom_plate[1] == sb.VZ);
+  CHECK(s.bottom_plate[2] == qb.FZ);
+  CHECK(s.bottom_plate[3] == qb.Z);  // the list is built at the file's state
+  CHECK(std::isfinite(qb.FZ));
+  // FZ is the force of this state (the plate moving at V_Z) with every spring
+  // at zero, as LAMMPS's setup pass has it: contacts + the load
+  {
+    Config frozen = c;
+    frozen.run.dt = 0;  // the evaluation leaves the springs at zero
+    Engine probe(frozen, imported.geometry());
+    probe.restore(s);
+    probe.reset_forces();
+    CHECK(probe.bottom_plate().FZ == qb.FZ);
+    CHECK(probe.plate().FZ == imported.plate().FZ);
+    double contacts = 0;
+    for (int k = 0; k < q.n_bottom; ++k) contacts += probe.particles().fz[q.n_grains + k];
+    CHECK(contacts < 0);  // the grains press it down
+    CHECK(qb.FZ == contacts + c.load.p0 * c.box.lx * c.box.ly);
+  }
+
+  // Exported again: the same lines after the title (marker, velocities included).
+  std::ostringstream again;
+  write_lammps_data(imported, again);
+  const std::string a = first.str(), b = again.str();
+  CHECK(a.substr(a.find('\n')) == b.substr(b.find('\n')));
+}
+
+TEST_CASE("a loaded bottom plate through the CLI: run --from-data, export again byte for byte, refusals", "[import]") {
+  const Exported& e = exported_loaded();
+  const fs::path dir = scratch_dir("import_loaded_cli");
+  const std::string original = read_text(e.data);
+  const auto good = split_lines(original);
+  REQUIRE(good[2].rfind("# plates.bottom = loaded", 0) == 0);
+  const std::string b = (dir / "b.h5").string(), b_data = (dir / "b.data").string();
+  std::string err;
+  // with the key given as the file has it, or not at all
+  REQUIRE(run_slipfork("run --from-data " + e.data.string() + " " + kBox + " --set plates.bottom=loaded --until 1 --snapshot-every 1 --out " + b, &err) == 0);
+  REQUIRE(run_slipfork("export " + b + " --at 0 --format lammps-data -o " + b_data) == 0);
+  const std::string again = read_text(b_data);
+  CHECK(original.substr(original.find('\n')) == again.substr(again.find('\n')));
+  {
+    TrajectoryFile file(b);
+    CHECK(file.header().config.plates.bottom == BottomPlateMode::Loaded);
+    const auto state = file.snapshot(0);
+    REQUIRE(state.bottom_plate.size() == 4);
+    const auto bottom = fields(good[velocity_line(good, 201)]);  // atom 201: the first bottom sphere
+    CHECK(state.bottom_plate[1] == std::stod(bottom[3]));
+    CHECK(state.bottom_plate[3] == state.bottom_plate[0]);
+  }
+  const std::string c = (dir / "c.h5").string(), c_data = (dir / "c.data").string();
+  REQUIRE(run_slipfork("run --from-data " + b_data + " " + kBox + " --until 0.5 --out " + c) == 0);
+  REQUIRE(run_slipfork("export " + c + " --at 0 --format lammps-data -o " + c_data) == 0);
+  CHECK(read_text(c_data) == again);  // a fixed point, title line included
+
+  const std::string u = (dir / "u.h5").string();
+  auto refused = [&](const std::vector<std::string>& lines, const std::string& sets, const std::string& says, int line) {
+    const fs::path data = dir / "bad.data";
+    write_lines(data, lines);
+    std::string why;
+    CHECK(run_slipfork("run --from-data " + data.string() + " " + kBox + sets + " --until 1 --out " + u, &why) == 2);
+    INFO(why);
+    CHECK(why.find(says) != std::string::npos);
+    if (line > 0) CHECK(why.find(data.string() + ":" + std::to_string(line) + ":") != std::string::npos);
+    CHECK(!fs::exists(u));
+  };
+  // the file fixes the key: another value is refused
+  refused(good, " --set plates.bottom=fixed", "key 'plates.bottom' differs", 0);
+  // one bottom sphere moving unlike the others
+  {
+    auto lines = good;
+    const std::size_t at = velocity_line(lines, 205);
+    auto f = fields(lines[at]);
+    f[3] = "0.125";
+    lines[at] = join(f);
+    const int atom_line = static_cast<int>(atoms_header(good) + 1 + 205) + 1;  // errors name the Atoms line
+    refused(lines, "", "bottom plate sphere 205 moves unlike the others", atom_line);
+    f = fields(good[at]);
+    f[1] = "0.5";  // vx: the plate is held in x
+    lines[at] = join(f);
+    refused(lines, "", "bottom plate sphere 205 moves unlike the others", atom_line);
+  }
+  // without the marker plates.bottom comes from the configuration: fixed, its plate moves: refused as before
+  {
+    auto lines = good;
+    lines[2] = "";
+    refused(lines, " --set plates.bottom=fixed", "moves: the bottom plate is fixed", 0);
+    // ... and loaded (the default) it runs
+    REQUIRE(run_slipfork("run --from-data " + (dir / "bad.data").string() + " " + kBox + " --until 0.1 --out " + u) == 0);
+    fs::remove(u);
+  }
+  {
+    auto lines = good;
+    lines[2] = "# plates.bottom = floating";
+    refused(lines, "", "plates.bottom = 'floating'", 3);
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a fixed bottom's data file: its marker, and without one loaded by default or fixed on request", "[import]") {
+  const Exported& e = exported();
+  const fs::path dir = scratch_dir("import_fixed_bottom");
+  const auto marked = split_lines(read_text(e.data));
+  REQUIRE(marked[2].rfind("# plates.bottom = fixed", 0) == 0);  // the export says which bottom plate
+  const std::string u = (dir / "u.h5").string();
+  std::string err;
+  // the marker fixes the key: loaded is refused
+  CHECK(run_slipfork("run --from-data " + e.data.string() + " " + kBox + " --set plates.bottom=loaded --until 1 --out " + u,
+                     &err) == 2);
+  CHECK(err.find("key 'plates.bottom' differs") != std::string::npos);
+  CHECK(!fs::exists(u));
+
+  // a file without the marker (an older export, a hand-made file): the configuration decides
+  auto good = marked;
+  good.erase(good.begin() + 2);
+  const fs::path plain = dir / "plain.data";
+  write_lines(plain, good);
+  const std::size_t first_bottom = 201;  // 200 grains, then the bottom plate
+  REQUIRE(fields(good[atoms_header(good) + 1 + first_bottom])[1] == "1");
+
+  // plates.bottom fixed: a moving bottom sphere is refused, message unchanged
+  auto moving = good;
+  const std::size_t at = velocity_line(moving, first_bottom + 3);
+  moving[at] = std::to_string(first_bottom + 3) + " 0 0 0.25 0 0 0";
+  const fs::path data = dir / "moving.data";
+  write_lines(data, moving);
+  CHECK(run_slipfork("run --from-data " + data.string() + " " + kBox + " --set plates.bottom=fixed --until 1 --out " + u, &err) == 2);
+  const std::size_t atom_line = atoms_header(good) + 1 + first_bottom + 3 + 1;  // errors name the Atoms line
+  CHECK(err.find(data.string() + ":" + std::to_string(atom_line) + ": bottom plate sphere " + std::to_string(first_bottom + 3) +
+                 " moves: the bottom plate is fixed (velocities 0)") != std::string::npos);
+  CHECK(!fs::exists(u));
+  // loaded (the default), the other spheres at rest: refused, the plate is rigid
+  CHECK(run_slipfork("run --from-data " + data.string() + " " + kBox + " --until 1 --out " + u, &err) == 2);
+  CHECK(err.find("moves unlike the others") != std::string::npos);
+  CHECK(!fs::exists(u));
+
+  // The file at rest as a loaded bottom plate: V_Z = 0, Z the plate's z = 0,
+  // and the re-export is the file with the loaded marker and room below the plate.
+  REQUIRE(run_slipfork("run --from-data " + plain.string() + " " + kBox + " --until 0.5 --out " + u, &err) == 0);
+  TrajectoryFile file(u);
+  CHECK(file.header().config.plates.bottom == BottomPlateMode::Loaded);
+  const auto state = file.snapshot(0);
+  REQUIRE(state.bottom_plate.size() == 4);
+  CHECK(state.bottom_plate[0] == 0.0);
+  CHECK(state.bottom_plate[1] == 0.0);
+  const std::string u_data = (dir / "u.data").string();
+  REQUIRE(run_slipfork("export " + u + " --at 0 --format lammps-data -o " + u_data) == 0);
+  const auto lines = split_lines(read_text(u_data));
+  REQUIRE(lines.size() == good.size() + 1);
+  CHECK(lines[2].rfind("# plates.bottom = loaded", 0) == 0);
+  for (std::size_t k = 3; k < lines.size(); ++k)
+    if (lines[k].find("zlo zhi") == std::string::npos) CHECK(lines[k] == good[k - 1]);
   fs::remove_all(dir);
 }

@@ -25,7 +25,8 @@ TEST_CASE("the AVX-512, AVX2 and baseline kernels give the same driven trajector
   const std::string bottom = GENERATE(as<std::string>{}, "fixed", "loaded");
   INFO("plates.bottom = " << bottom);
   JobSpec job;
-  *job.scene += "plates.bottom = \"" + bottom + "\"\n";
+  job.scene->replace(job.scene->find("plates.bottom = \"fixed\""), std::string("plates.bottom = \"fixed\"").size(),
+                     "plates.bottom = \"" + bottom + "\"");
   job.pulses = "omega = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 300.0]\nkinds = [\"P+\", \"P-\"]\nalpha = [0.02]\ntau = 2.0\n";
   std::map<std::string, std::string> curves, tables;
   for (const std::string isa : {"avx512", "avx2", "baseline", "solo"}) {

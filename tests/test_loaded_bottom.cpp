@@ -211,7 +211,7 @@ TEST_CASE("a loaded-bottom snapshot and a fixed-bottom configuration refuse each
   CHECK_THROWS_WITH(loaded.restore(no_bottom), Catch::Contains("fixed-bottom"));
 }
 
-TEST_CASE("stored configuration text without plates.bottom reads as fixed; a job's scene takes the default", "[loaded]") {
+TEST_CASE("stored configuration text without plates.bottom reads as fixed, a job scene takes the default", "[loaded]") {
   const std::string text = "[grains]\nn = 200\n";
   CHECK(parse_config_text(text, "stored", true).plates.bottom == BottomPlateMode::Fixed);
   CHECK(parse_config_text(text, "job").plates.bottom == Config{}.plates.bottom);
@@ -219,7 +219,8 @@ TEST_CASE("stored configuration text without plates.bottom reads as fixed; a job
   CHECK(load_config("", {"plates.bottom=loaded"}).plates.bottom == BottomPlateMode::Loaded);
   CHECK_THROWS_WITH(load_config("", {"plates.bottom=free"}), Catch::Contains("plates.bottom") && Catch::Contains("\"loaded\""));
   // written back in full, so a later default cannot change what a file says
-  CHECK(to_toml(load_config("", {})).find("bottom = \"fixed\"") != std::string::npos);
+  CHECK(to_toml(load_config("", {})).find("bottom = \"loaded\"") != std::string::npos);  // the default
+  CHECK(to_toml(load_config("", {"plates.bottom=fixed"})).find("bottom = \"fixed\"") != std::string::npos);
 }
 
 namespace {

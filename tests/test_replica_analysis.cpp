@@ -174,14 +174,14 @@ TEST_CASE("a single-pulse replica is the train replica with the forcing removed 
       const double sigma = fork.sigma;
       engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
         pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
-      });
+      }, p.plates == PulsePlates::Both);
       return engine;
     };
     Engine single = forced(PulseShape::Single);
     single.run_steps(200);
     Engine train = forced(PulseShape::Train);
     train.run_steps(100);
-    train.set_plate_forcing({});
+    train.set_plate_forcing({}, false);
     train.run_steps(100);
     const std::string report = divergence(single.capture(), train.capture());
     INFO(report);
@@ -334,6 +334,10 @@ TEST_CASE("a replica's layer heights are measured from the bottom plate, whereve
   for (double& z : lifted.state.build_z) z += lift;
   lifted.state.Z += lift;
   lifted.state.build_Z += lift;
+  if (!lifted.state.bottom_plate.empty()) {  // a loaded bottom plate: its Z and its Z at the build
+    lifted.state.bottom_plate[0] += lift;
+    lifted.state.bottom_plate[3] += lift;
+  }
   const ReplicaEnd base = run_replica(fork, 1, 0.25, nullptr), moved = run_replica(lifted, 1, 0.25, nullptr);
   REQUIRE(moved.layers.size() == base.layers.size());
   for (const auto& [layer, mean] : base.layers) {

@@ -124,7 +124,7 @@ TEST_CASE("run_replica applies the load f(t_p - t) at each step's own time, at d
         const std::int64_t first = engine.step_count(), steps = std::llround(tau / dt);
         engine.set_plate_forcing([=](std::int64_t step, double& fx, double& fz) {
           pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
-        });
+        }, p.plates == PulsePlates::Both);
         engine.run_steps(steps);
         const Particles& g = engine.particles();
         std::vector<double> heights(g.n_grains), x(g.n_grains);
@@ -167,7 +167,7 @@ TEST_CASE("an engine whose plate forcing adds alpha = 0 pulses ends bitwise equa
         engine.set_plate_forcing([&, first, dt, sigma](std::int64_t step, double& fx, double& fz) {
           ++calls;
           pulse_force(p, static_cast<double>(step - first) * dt, p0, sigma, area, fx, fz);
-        });
+        }, true);
         engine.run_steps(steps);
         CHECK(calls == steps);  // the forcing really was evaluated every step
         const std::string report = divergence(engine.capture(), expected);

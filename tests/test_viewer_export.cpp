@@ -269,9 +269,11 @@ TEST_CASE("export --format vtk writes the spheres and the contact network with t
   const fs::path dir = scratch_dir("viewer_vtp");
   const std::string traj = make_trajectory(dir);
   check_vtp(traj, (dir / "s.vtp").string());
-  // low friction: contacts at the Coulomb cap, flagged sliding
+  // low friction: contacts at the Coulomb cap, flagged sliding (the fixed
+  // bottom: its shear starts at once, while a loaded one's layer sticks at t = 2)
   const std::string slippery = (dir / "mu.h5").string();
-  REQUIRE(run_slipfork("run " + kScene + "--set contact.mu=0.1 --until 2 --snapshot-every 1 --out " + slippery) == 0);
+  REQUIRE(run_slipfork("run " + kScene + "--set contact.mu=0.1 --set plates.bottom=fixed --until 2 --snapshot-every 1 --out " +
+                       slippery) == 0);
   CHECK(check_vtp(slippery, (dir / "mu.vtp").string()) > 10);
   fs::remove_all(dir);
 }

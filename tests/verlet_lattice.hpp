@@ -1,7 +1,7 @@
 // An undamped crystal for the order of velocity Verlet: layers of nc x nc
 // grains, each in the hollow of four below and four above (body-centred
 // tetragonal, lateral spacing a = 1.05), between plates of nc x nc spheres on
-// the same lattice, under P0 = 1, at its exact static equilibrium (the
+// the same lattice (the bottom one fixed), under P0 = 1, at its exact static equilibrium (the
 // construction of "undamped frictionless packing conserves energy" in
 // test_physics.cpp), with small random thermal velocities. gamma_n =
 // gamma_t = 0 and no drive (the anchor never moves), so the dynamics conserve
@@ -43,6 +43,7 @@ inline LatticeRun lattice_energy_error(double h, double duration, double mu, int
   cfg.contact.gamma_n = 0.0;
   cfg.contact.gamma_t = 0.0;
   cfg.contact.mu = mu;
+  cfg.plates.bottom = BottomPlateMode::Fixed;
   cfg.run.dt = h;
   validate(cfg);
   const double kn = cfg.contact.kn;

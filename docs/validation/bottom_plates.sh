@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The bottom plate, fixed against loaded, in the demo's protocol: scene
+# `paper` driven to t = 2000 for each seed, the first two slips of 0.01 to
+# 0.05 d, P+ trains (alpha 0.02, tau 10) forked every 4 time units over the
+# 120 before each, at 18 frequencies from 1 to 9. For a loaded bottom the
+# pulse pushes both plates (pulses.plates = "both") or the top only ("top").
+#   bash docs/validation/bottom_plates.sh          (SEEDS="1 2 3", NP=2)
+# Prints one line per trajectory and pulse: the resonance of each slip
+# (slipfork resonance), and writes docs/validation/out/bottom/*.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+bin="$root/build/slipfork"
+out="$root/docs/validation/out/bottom"
+np=${NP:-2}
+mkdir -p "$out"
+cd "$out"
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+job() {  # name bottom plates seed
+  cat > "$1.toml" <<JOB
+[trajectory]
+file = "traj_$2_seed$4.h5"
+until = 2000.0
+snapshot_every = 10.0
+[scene]
+seed = $4
+plates.bottom = "$2"
+[slips]
+min_size = 0.01
+max_size = 0.05
+count = 2
+[forks]
+from = "previous_slip"
+previous_min_size = 0.01
+window = 120.0
+spacing = 4.0
+[pulses]
+omega = [1.0, 1.5, 2.0, 2.5, 2.75, 3.0, 3.25, 3.5, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 9.0]
+kinds = ["P+"]
+alpha = [0.02]
+tau = 10.0
+plates = "$3"
+[output]
+file = "$1.h5"
+JOB
+  [ -f "$1.h5.done" ] || { mpirun --oversubscribe -np "$np" "$bin" sweep "$1.toml" > "$1.table.csv" 2> "$1.log" && touch "$1.h5.done"; }
+  "$bin" resonance "$1.h5" | awk -v name="$1" 'NR > 1 {print name "," $0}'
+}
+echo "job,slip,kind,shape,alpha,omega_tr,omega_tr_err,..."
+for seed in ${SEEDS:-1 2 3}; do
+  job "fixed_seed$seed" fixed both "$seed"
+  job "loaded_both_seed$seed" loaded both "$seed"
+  job "loaded_top_seed$seed" loaded top "$seed"
+done

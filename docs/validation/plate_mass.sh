@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# omega_tr against the plate mass, for a fixed and a loaded bottom plate, beside
+# the layer's lowest elastic mode: on a fixed bottom under a mass-loaded top,
+# x tan x = N m / M (x = omega W / c); between two loaded plates, the breathing
+# mode with a node at mid-height, each half a layer of N/2 on a fixed plane,
+# (x/2) tan(x/2) = N m / (2 M). Per variant: scene `paper` (one plate sphere
+# mass, plates.bottom) driven to t = 3000, P+ trains at 6 forks before the first
+# slip after t = 2000 (a stick phase), 20 frequencies from 1 to 10.
+#   bash docs/validation/plate_mass.sh     (NP=2; writes docs/validation/out/plate_mass/plate_mass.csv)
+# c is fitted once, from the fixed bottom's three masses (the same fit as the
+# chosen-value scan's), and the loaded bottom's omega_tr is predicted with it.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+bin="$root/build/slipfork"
+out="$root/docs/validation/out/plate_mass"
+np=${NP:-2}
+mkdir -p "$out"
+cd "$out"
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+echo "bottom,plate_mass,W,omega_tr,omega_tr_err" > plate_mass.csv
+for bottom in fixed loaded; do
+  for sphere_mass in 0.1 1.0 10.0; do
+    name="${bottom}_m${sphere_mass}"
+    cat > "$name.toml" <<JOB
+[trajectory]
+file = "${name}_traj.h5"
+until = 3000.0
+snapshot_every = 10.0
+[scene]
+plates.sphere_mass = $sphere_mass
+plates.bottom = "$bottom"
+[slips]
+from = 2000.0
+count = 1
+[forks]
+offsets = [2.0, 6.0, 10.0, 14.0, 18.0, 22.0]
+[pulses]
+omega = [1.0, 1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 10.0]
+kinds = ["P+"]
+tau = 10.0
+[output]
+file = "$name.h5"
+JOB
+    [ -f "$name.done" ] || { mpirun --oversubscribe -np "$np" "$bin" sweep "$name.toml" > /dev/null 2> "$name.log" && touch "$name.done"; }
+    "$bin" series "${name}_traj.h5" > "$name.series.csv"
+    "$bin" slips "${name}_traj.h5" > "$name.slips.csv"
+    "$bin" resonance "$name.h5" > "$name.resonance.csv"
+    /usr/bin/python3 - "$bottom" "$sphere_mass" "$name" <<'PY' >> plate_mass.csv
+import csv, sys
+bottom, sphere_mass, name = sys.argv[1], float(sys.argv[2]), sys.argv[3]
+W = [float(r["W"]) for r in csv.DictReader(open(name + ".series.csv")) if float(r["t"]) > 1000]
+r = next(csv.DictReader(open(name + ".resonance.csv")), {"omega_tr": "", "omega_tr_err": ""})
+print(f"{bottom},{100 * sphere_mass:g},{sum(W) / len(W):.4f},{r['omega_tr']},{r['omega_tr_err']}")
+PY
+  done
+done
+/usr/bin/python3 - <<'PY'
+import csv, math
+def root(mu):  # x tan x = mu on (0, pi/2)
+    lo, hi = 0.0, math.pi / 2
+    for _ in range(100):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if mid * math.tan(mid) < mu else (lo, mid)
+    return (lo + hi) / 2
+rows = [r for r in csv.DictReader(open("plate_mass.csv")) if r["omega_tr"]]
+x_of = {"fixed": lambda M: root(1000 / M), "loaded": lambda M: 2 * root(1000 / (2 * M))}
+speeds = [float(r["omega_tr"]) * float(r["W"]) / x_of["fixed"](float(r["plate_mass"])) for r in rows if r["bottom"] == "fixed"]
+c = sum(speeds) / len(speeds) if speeds else float("nan")
+print(f"c from the fixed bottom's masses: {c:.2f} (spread {min(speeds, default=c):.2f} .. {max(speeds, default=c):.2f})")
+print("bottom,plate_mass,W,omega_tr,omega_tr_err,predicted,measured_over_predicted,omega_tr_over_pi")
+for r in rows:
+    M, W, w = float(r["plate_mass"]), float(r["W"]), float(r["omega_tr"])
+    predicted = c * x_of[r["bottom"]](M) / W
+    print(f"{r['bottom']},{M:g},{W:.3f},{w:.3f},{float(r['omega_tr_err']):.3f},{predicted:.3f},{w / predicted:.3f},{w / math.pi:.3f}")
+PY
+# the onset of the slips above 0.1 d: how far the plate moved 10 time units after t_s, and
+# how long it took to cover 10% of the slip, against the plate mass
+/usr/bin/python3 - <<'PY'
+import bisect, csv, glob, math
+print("bottom,plate_mass,slips_above_0.1,moved_in_10 (min..max),time_to_10pct (min..max),sqrt(M/k_d)")
+for bottom in ("fixed", "loaded"):
+    for m in ("0.1", "1.0", "10.0"):
+        name = f"{bottom}_m{m}"
+        series = list(csv.DictReader(open(name + ".series.csv")))
+        t = [float(r["t"]) for r in series]
+        X = [float(r["X"]) for r in series]
+        moved, onset = [], []
+        for s in csv.DictReader(open(name + ".slips.csv")):
+            size, ts = float(s["size"]), float(s["t_start"])
+            if size < 0.1:
+                continue
+            k0 = bisect.bisect_left(t, ts)
+            k10 = min(bisect.bisect_left(t, ts + 10), len(t) - 1)
+            k = k0
+            while k < len(t) - 1 and X[k] - X[k0] < 0.1 * size:
+                k += 1
+            moved.append(X[k10] - X[k0])
+            onset.append(t[k] - ts)
+        M = 100 * float(m)
+        span = lambda v, f: f"{min(v):{f}}..{max(v):{f}}" if v else "-"
+        print(f"{bottom},{M:g},{len(moved)},{span(moved, '.3g')},{span(onset, '.1f')},{math.sqrt(M):.1f}")
+PY
