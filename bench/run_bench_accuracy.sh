@@ -27,7 +27,11 @@ if [[ "${SKIP_BUILD:-0}" != 1 ]]; then
 fi
 [[ -x "$build/bench_accuracy" ]] || { echo "no $build/bench_accuracy" >&2; exit 1; }
 
-args=()
+# the fixed bottom plate, for both parts: the figures of docs/VALIDATION.md were measured on
+# it (omega 2.9 is its resonance); a --set on the command line comes later and wins. (b)'s
+# scene is bench_accuracy's default small scene, spelled out (a --b-set replaces it whole).
+args=(--set plates.bottom=fixed --b-set grains.n=200 --b-set box.lx=10 --b-set box.ly=5 --b-set drive.vd=0.03
+      --b-set plates.bottom=fixed)
 [[ -n "${ACC_DTS:-}" ]] && args+=(--dts "$ACC_DTS")
 [[ -n "${ACC_SKINS+x}" ]] && args+=(--skins "$ACC_SKINS")
 [[ -n "${ACC_T0:-}" ]] && args+=(--t0 "$ACC_T0")

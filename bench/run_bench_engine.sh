@@ -8,8 +8,9 @@
 # counts; default 3), LOCKSTEP (steps of the lockstep check, default 500), SETS (extra
 # `--set KEY=VALUE` arguments for bench_engine, e.g. SETS="--set grains.n=500"), LMP (LAMMPS
 # executable, default lmp), SKIP_BUILD=1 to use BUILD_DIR as it is, BOTTOM (plates.bottom:
-# fixed, the default, or loaded: the bottom plate a rigid body free in z under the opposite
-# load; it adds --set plates.bottom=BOTTOM, and the deck runs both plates as one fix rigid).
+# loaded, the scene's default: the bottom plate a rigid body free in z under the opposite
+# load, and the deck runs both plates as one fix rigid; or fixed). It adds --set
+# plates.bottom=BOTTOM.
 #
 # 1. builds bench_engine; 2. bench_engine prepares the scene, drives it to T0, writes the
 #    state as a LAMMPS data file and times slipfork over STEPS steps;
@@ -28,11 +29,10 @@ T0=${T0:-140}
 STEPS=${STEPS:-20000}
 SETS=${SETS:-}
 LMP=${LMP:-lmp}
-BOTTOM=${BOTTOM:-fixed}
-bench_sets=$SETS  # what bench_engine gets: SETS and the bottom plate's mode
+BOTTOM=${BOTTOM:-loaded}
+bench_sets="$SETS --set plates.bottom=$BOTTOM"  # what bench_engine gets: SETS and the bottom plate's mode
 case "$BOTTOM" in
-  fixed) ;;
-  loaded) bench_sets="$SETS --set plates.bottom=loaded" ;;
+  fixed|loaded) ;;
   *) echo "BOTTOM=$BOTTOM: expected fixed or loaded" >&2; exit 2 ;;
 esac
 

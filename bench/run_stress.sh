@@ -38,7 +38,8 @@ out="$root/$build/stress.txt"
 : >"$out"
 say() { echo "$*" | tee -a "$out"; }
 
-base=(--set grains.n=200 --set box.lx=10 --set box.ly=5 --set drive.vd=0.03)
+# the fixed bottom plate: the scan's published figures (docs/VALIDATION.md) were measured on it
+base=(--set grains.n=200 --set box.lx=10 --set box.ly=5 --set drive.vd=0.03 --set plates.bottom=fixed)
 n_stable=0 n_guard=0 n_unsettled=0 n_refused=0 n_nonfinite=0 n_cases=0
 
 # Non-finite numbers in files: every numeric HDF5 dataset (compound fields too) and every

@@ -12,20 +12,21 @@
 namespace slipfork {
 namespace {
 
-const char* kDemoJob = R"(# The built-in demo: scene `paper`, its first two slips of 0.01 to 0.05 d
-# (t_s = 141.9 and 813), P+ pulse trains (alpha = 0.02, tau = 10) at 12
-# frequencies, forked every 4 time units over the 120 before each slip (or
-# since the slip of at least 0.01 before it). The advance times peak near
-# omega = 2.75: the fault's resonance.
+const char* kDemoJob = R"(# The built-in demo: scene `paper`, its first slip of 0.05 to 0.2 d
+# (t_s = 659.3, 0.099 d), P+ pulse trains (alpha = 0.02, tau = 10) at 12
+# frequencies, forked every 4 time units over the 120 before it (or since the
+# slip of at least 0.01 before it). The advance times peak near omega = 5.5:
+# the fault's resonance, the breathing mode of the layer between its two
+# loaded plates.
 [trajectory]
 file = "demo_traj.h5"
-until = 2000.0
+until = 800.0
 snapshot_every = 10.0
 
 [slips]
-min_size = 0.01
-max_size = 0.05
-count = 2
+min_size = 0.05
+max_size = 0.2
+count = 1
 
 [forks]
 from = "previous_slip"
@@ -34,7 +35,7 @@ window = 120.0
 spacing = 4.0
 
 [pulses]
-omega = [1.0, 1.5, 2.0, 2.5, 2.75, 3.0, 3.25, 3.5, 4.0, 5.0, 6.5, 9.0]
+omega = [1.0, 2.0, 3.0, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 7.0, 9.0]
 kinds = ["P+"]
 shapes = ["train"]
 alpha = [0.02]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The bottom plate, fixed against loaded, in the demo's protocol: scene
+# The bottom plate, fixed against loaded, in the earlier demo's protocol: scene
 # `paper` driven to t = 2000 for each seed, the first two slips of 0.01 to
 # 0.05 d, P+ trains (alpha 0.02, tau 10) forked every 4 time units over the
 # 120 before each, at 18 frequencies from 1 to 9. For a loaded bottom the

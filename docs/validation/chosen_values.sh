@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Issue item 6: which values the SPEC marks (chosen) move the resonance? For each variant of
-# scene `paper` (one key changed): drive to t = 3000, the slip statistics, and the P+ resonance
+# Which values the SPEC marks (chosen) move the resonance? For each variant of scene `paper`
+# with a fixed bottom plate (one key changed): drive to t = 3000, the slip statistics, and the P+ resonance
 # (slipfork resonance) over 6 forks before the first slip after t = 2000 (a stick phase of the
 # loading: micro-slips only) at 15 frequencies. Writes chosen_values.csv in the current directory.
 #   bash docs/validation/chosen_values.sh      (run.sh calls it in docs/validation/out)
@@ -20,6 +20,7 @@ file = "chosen_${name}_traj.h5"
 until = 3000.0
 snapshot_every = 10.0
 [scene]
+plates.bottom = "fixed"
 $key = $value
 [slips]
 from = 2000.0

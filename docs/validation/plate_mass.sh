@@ -73,18 +73,20 @@ for r in rows:
     predicted = c * x_of[r["bottom"]](M) / W
     print(f"{r['bottom']},{M:g},{W:.3f},{w:.3f},{float(r['omega_tr_err']):.3f},{predicted:.3f},{w / predicted:.3f},{w / math.pi:.3f}")
 PY
-# the onset of the slips above 0.1 d: how far the plate moved 10 time units after t_s, and
-# how long it took to cover 10% of the slip, against the plate mass
+# the onset of the slips above 0.1 d: how far the plate moved 10 time units after t_s, how
+# long it took to cover 10% of the slip, and the exponential growth rate of V_x over the
+# onset, against the plate mass
 /usr/bin/python3 - <<'PY'
 import bisect, csv, glob, math
-print("bottom,plate_mass,slips_above_0.1,moved_in_10 (min..max),time_to_10pct (min..max),sqrt(M/k_d)")
+print("bottom,plate_mass,slips_above_0.1,moved_in_10 (min..max),time_to_10pct (min..max),growth_rate (min..max),sqrt(M/k_d)")
 for bottom in ("fixed", "loaded"):
     for m in ("0.1", "1.0", "10.0"):
         name = f"{bottom}_m{m}"
         series = list(csv.DictReader(open(name + ".series.csv")))
         t = [float(r["t"]) for r in series]
         X = [float(r["X"]) for r in series]
-        moved, onset = [], []
+        V = [float(r["V_x"]) for r in series]
+        moved, onset, rate = [], [], []
         for s in csv.DictReader(open(name + ".slips.csv")):
             size, ts = float(s["size"]), float(s["t_start"])
             if size < 0.1:
@@ -96,7 +98,12 @@ for bottom in ("fixed", "loaded"):
                 k += 1
             moved.append(X[k10] - X[k0])
             onset.append(t[k] - ts)
+            # ln V_x against time from t_s until V_x reaches 1e-2 (at most 30 units): its slope
+            pts = [(t[q] - ts, math.log(V[q])) for q in range(k0, len(t)) if t[q] < ts + 30 and 0 < V[q] < 1e-2]
+            if len(pts) >= 5:
+                mx, my = sum(x for x, _ in pts) / len(pts), sum(y for _, y in pts) / len(pts)
+                rate.append(sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts))
         M = 100 * float(m)
         span = lambda v, f: f"{min(v):{f}}..{max(v):{f}}" if v else "-"
-        print(f"{bottom},{M:g},{len(moved)},{span(moved, '.3g')},{span(onset, '.1f')},{math.sqrt(M):.1f}")
+        print(f"{bottom},{M:g},{len(moved)},{span(moved, '.3g')},{span(onset, '.1f')},{span(rate, '.3f')},{math.sqrt(M):.1f}")
 PY

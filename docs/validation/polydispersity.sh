@@ -3,7 +3,8 @@
 # the given bottom plate (BOTTOM, default loaded) at polydispersity 0, 0.1 and
 # 0.2, driven to t = 500; the z-density profile at t = 500 (slipfork profile,
 # bins of 0.1 d), and how layered it is: the density's largest value and its
-# standard deviation over z in [1, W - 1], relative to its mean there.
+# standard deviation over z in [1, W - 1], relative to its mean there; then omega_tr and the
+# onset of the slips above 0.1 d at each polydispersity (plate_mass.sh's protocol).
 #   bash docs/validation/polydispersity.sh   (writes docs/validation/out/poly/*)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -27,5 +28,117 @@ mean = sum(inner) / len(inner)
 std = (sum((d - mean) ** 2 for d in inner) / len(inner)) ** 0.5
 first = max((d, z) for z, d in rows if z < 1.5)[1]
 print(f"{sys.argv[1]},{sys.argv[2]},{W:.2f},{max(d for z, d in rows) / mean:.2f},{std / mean:.2f},{first:.2f}")
+PY
+done
+# omega_tr and the slip onset at each polydispersity: plate_mass.sh's protocol (driven to
+# t = 3000, P+ trains at 6 forks before the first slip after t = 2000, 20 frequencies)
+echo "bottom,polydispersity,W,omega_tr,omega_tr_err,slips_above_0.1,moved_in_10,time_to_10pct"
+np=${NP:-2}
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+for delta in 0.0 0.1 0.2; do
+  name="${bottom}_poly${delta}_sweep"
+  cat > "$name.toml" <<JOB
+[trajectory]
+file = "${name}_traj.h5"
+until = 3000.0
+snapshot_every = 10.0
+[scene]
+plates.bottom = "$bottom"
+grains.polydispersity = $delta
+[slips]
+from = 2000.0
+count = 1
+[forks]
+offsets = [2.0, 6.0, 10.0, 14.0, 18.0, 22.0]
+[pulses]
+omega = [1.0, 1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 10.0]
+kinds = ["P+"]
+tau = 10.0
+[output]
+file = "$name.h5"
+JOB
+  [ -f "$name.done" ] || { mpirun --oversubscribe -np "$np" "$bin" sweep "$name.toml" > /dev/null 2> "$name.log" && touch "$name.done"; }
+  "$bin" series "${name}_traj.h5" > "$name.series.csv"
+  "$bin" slips "${name}_traj.h5" > "$name.slips.csv"
+  "$bin" resonance "$name.h5" > "$name.resonance.csv"
+  /usr/bin/python3 - "$bottom" "$delta" "$name" <<'PY'
+import bisect, csv, sys
+bottom, delta, name = sys.argv[1:4]
+series = list(csv.DictReader(open(name + ".series.csv")))
+t = [float(r["t"]) for r in series]
+X = [float(r["X"]) for r in series]
+W = [float(r["W"]) for r, time in zip(series, t) if time > 1000]
+r = next(csv.DictReader(open(name + ".resonance.csv")), {"omega_tr": "", "omega_tr_err": ""})
+moved, onset = [], []
+for s in csv.DictReader(open(name + ".slips.csv")):
+    size, ts = float(s["size"]), float(s["t_start"])
+    if size < 0.1:
+        continue
+    k0 = bisect.bisect_left(t, ts)
+    k10 = min(bisect.bisect_left(t, ts + 10), len(t) - 1)
+    k = k0
+    while k < len(t) - 1 and X[k] - X[k0] < 0.1 * size:
+        k += 1
+    moved.append(f"{X[k10] - X[k0]:.3g}")
+    onset.append(f"{t[k] - ts:.1f}")
+print(f"{bottom},{delta},{sum(W) / len(W):.3f},{r['omega_tr']},{r['omega_tr_err']},{len(moved)},{' '.join(moved) or '-'},{' '.join(onset) or '-'}")
+PY
+done
+# the relaxation spectra at each polydispersity: relaxation replicas every 0.5 over the 30
+# before the same slip and the 20 after it (fig5_relax.toml's protocol), |C^| over the last 2
+# before t_s and over 10 after it, relative to its mean 5-30 before, at pi, omega_af (of the
+# variant's W) and 2 pi
+echo "bottom,polydispersity,t_s,omega,mean_last2_over_far,max_last2_over_far,mean_after10_over_far"
+for delta in 0.0 0.1 0.2; do
+  name="${bottom}_poly${delta}_sweep"
+  relax="${bottom}_poly${delta}_relax"
+  cat > "$relax.toml" <<JOB
+[trajectory]
+file = "${name}_traj.h5"
+until = 3000.0
+snapshot_every = 10.0
+[scene]
+plates.bottom = "$bottom"
+grains.polydispersity = $delta
+[slips]
+from = 2000.0
+count = 1
+[forks]
+from = "previous_slip"
+previous_min_size = 0.01
+window = 30.0
+spacing = 0.5
+after = 20.0
+[relax]
+window = 20.0
+every = 10
+[output]
+file = "$relax.h5"
+JOB
+  [ -f "$relax.done" ] || { mpirun --oversubscribe -np "$np" "$bin" sweep "$relax.toml" > /dev/null 2> "$relax.log" && touch "$relax.done"; }
+  BIN="$bin" /usr/bin/python3 - "$bottom" "$delta" "$relax" "$name" <<'PY'
+import csv, math, os, subprocess, sys
+bottom, delta, relax, name = sys.argv[1:5]
+binary = os.environ["BIN"]
+def rows(*args):
+    return list(csv.DictReader(subprocess.run([binary, *args], capture_output=True, text=True, check=True).stdout.splitlines()))
+W = [float(r["W"]) for r in csv.DictReader(open(name + ".series.csv")) if float(r["t"]) > 1000]
+W = sum(W) / len(W)
+omega_af = math.pi / W * math.sqrt(1350 / (6 * 1000 / (20 * 5 * W)))
+ts = float("nan")
+for line in open(relax + ".log"):  # the sweep names the slip it selected
+    if "selected" in line and "t_s =" in line:
+        words = line.split()
+        ts = float(words[words.index("t_s") + 2])
+for label, omega in (("pi", math.pi), ("omega_af", omega_af), ("2pi", 2 * math.pi)):
+    psd = rows("spectra", relax + ".h5", "--omega", repr(omega))
+    if not psd:
+        continue
+    d = [(float(r["t"]) - ts, float(r["psd"])) for r in psd]
+    mean = lambda sel: sum(p for x, p in d if sel(x)) / max(1, sum(1 for x, _ in d if sel(x)))
+    far = mean(lambda x: -30 <= x < -5)
+    last2 = [p for x, p in d if -2 <= x <= 0]
+    print(f"{bottom},{delta},{ts:g},{label} {omega:.4g},{mean(lambda x: -2 <= x <= 0) / far:.2f},"
+          f"{max(last2) / far:.2f},{mean(lambda x: 0 < x <= 10) / far:.2f}")
 PY
 done

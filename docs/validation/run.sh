@@ -1,17 +1,30 @@
 #!/usr/bin/env bash
-# Regenerates every number and figure of docs/VALIDATION.md:
-#   bash docs/validation/run.sh            (NP=2 by default; NP=8 on a bigger machine)
+# Regenerates every number and figure of docs/VALIDATION.md, for one bottom plate:
+#   bash docs/validation/run.sh                 the default, plates.bottom = "loaded"
+#   BOTTOM=fixed bash docs/validation/run.sh    the fixed bottom plate (the comparison)
+# (NP=2 by default; NP=8 on a bigger machine)
 # Needs a built build/slipfork (bash jobs/quickstart.sh test builds it) and
-# python3-matplotlib, python3-numpy. Work files go to docs/validation/out/
+# python3-matplotlib, python3-numpy. Work files go to docs/validation/out/BOTTOM/
 # (not committed; a rerun reuses the finished trajectories and results, so
-# only what is missing is computed), figures to docs/figures/, numbers to
-# docs/validation/out/summary.txt.
+# only what is missing is computed), figures to docs/figures/ (loaded) or
+# docs/figures/fixed/, numbers to docs/validation/out/BOTTOM/summary.txt. The
+# jobs of Figs. 2-5 name the slips of each bottom's trajectory:
+# docs/validation/jobs/BOTTOM/.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 bin="$root/build/slipfork"
-jobs="$root/docs/validation/jobs"
-figures="$root/docs/figures"
-out="$root/docs/validation/out"
+bottom=${BOTTOM:-loaded}
+case "$bottom" in
+  # the large slip and a fork 5 before it, the P+ peak frequency (for the
+  # longer replicas and the response-growth lines), and the slips of Fig. 5
+  loaded) figures="$root/docs/figures"; large=4207.1; peak=5.5; omega_tr=5.4; spectra_slips=1453.6,1853.3,3651.1
+          scale=1.8 ;;
+  fixed) figures="$root/docs/figures/fixed"; large=4321.3; peak=3; omega_tr=2.9; spectra_slips=3349.4,3611.9,4204.1
+         scale=1.0 ;;
+  *) echo "run.sh: BOTTOM must be loaded or fixed" >&2; exit 2 ;;
+esac
+jobs="$root/docs/validation/jobs/$bottom"
+out="$root/docs/validation/out/$bottom"
 np=${NP:-2}
 mkdir -p "$out" "$figures"
 cd "$out"
@@ -26,10 +39,10 @@ sweep() { mpirun --oversubscribe -np "$np" "$bin" sweep "$1" > "${1%.toml}.table
 elapsed() { echo "$(( $(date +%s) - start )) s"; }
 
 # --- Fig. 1 and the slip sizes: scene `paper`, seed 1, driven to t = 5000
-[ -f paper_traj.h5 ] || "$bin" run --until 5000 --out paper_traj.h5 --snapshot-every 10 2> paper_traj.log
+[ -f paper_traj.h5 ] || "$bin" run --set plates.bottom="$bottom" --until 5000 --out paper_traj.h5 --snapshot-every 10 2> paper_traj.log
 "$bin" slips paper_traj.h5 > slips.csv
 "$bin" series paper_traj.h5 > series.csv
-say "## Fig. 1: scene paper, seed 1, t = 0 .. 5000 ($(elapsed))"
+say "## Fig. 1: scene paper, plates.bottom = $bottom, seed 1, t = 0 .. 5000 ($(elapsed))"
 /usr/bin/python3 - <<'PY' | tee -a "$summary"
 import csv
 slips = list(csv.DictReader(open("slips.csv")))
@@ -47,11 +60,28 @@ X = [float(r["X"]) for r in series]
 import bisect
 def X_at(time):
     return X[min(bisect.bisect_left(t, time), len(t) - 1)]
+import math
+V = [float(r["V_x"]) for r in series]
+def growth_rate(ts):
+    # the slip's onset as an exponential acceleration: the least-squares slope of ln V_x from
+    # t_s (V_x = slips.threshold) until V_x reaches 1e-2 or 30 time units have passed
+    k = bisect.bisect_left(t, ts)
+    pts = []
+    while k < len(t) and t[k] < ts + 30 and V[k] < 1e-2:
+        if V[k] > 0:
+            pts.append((t[k] - ts, math.log(V[k])))
+        k += 1
+    if len(pts) < 5:
+        return float("nan")
+    mx = sum(x for x, _ in pts) / len(pts)
+    my = sum(y for _, y in pts) / len(pts)
+    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
 for s in slips:
     if float(s["size"]) >= 0.1:
         ts = float(s["t_start"])
         print(f"slip at t_s {ts:g} (size {float(s['size']):.3g}, duration {float(s['t_end']) - ts:.1f}): X(t_s + s) - X(t_s) = "
-              + ", ".join(f"{X_at(ts + d) - X_at(ts):.3g} at s = {d}" for d in (5, 10, 20, 40, 80)))
+              + ", ".join(f"{X_at(ts + d) - X_at(ts):.3g} at s = {d}" for d in (5, 10, 20, 40, 80))
+              + f"; growth rate of V_x over the onset {growth_rate(ts):.3f}")
 PY
 plot stickslip paper_traj.h5 --from 3000 --to 5000 -o "$figures/fig1_stickslip.png"
 plot sizes paper_traj.h5 -o "$figures/slip_sizes.png"
@@ -67,13 +97,15 @@ done
 # omega_af of the paper scene from its mean W
 omega_af=$(/usr/bin/python3 "$root/docs/validation/omega_af.py" series.csv --kn 1350 --n 1000 | cut -d' ' -f2)
 say "omega_af = $omega_af (= $(/usr/bin/python3 -c "print(round($omega_af / 3.141592653589793, 3))") pi)"
-# a longer replica sees the triggered large slip: Delta X_top at tau = 10, 40, 80 (fork 5 before t_s = 4321.3)
+# a longer replica sees the triggered large slip: Delta X_top at tau = 10, 40, 80 (fork 5 before the large slip)
+fork_at=$(/usr/bin/python3 -c "print(round($large - 5, 1))")
+omega_long=$(/usr/bin/python3 -c "print(round(3.35 * $scale, 2))")
 for tau in 10 40 80; do
-  say "P+ omega 3.35 fork at 4316.3, tau $tau: Delta X_top = $("$bin" fork paper_traj.h5 --at 4316.3 --kind P+ --omega 3.35 --alpha 0.02 --tau $tau 2>/dev/null | awk -F, '$1 == "top" {print $2}')"
+  say "P+ omega $omega_long fork at $fork_at, tau $tau: Delta X_top = $("$bin" fork paper_traj.h5 --at "$fork_at" --kind P+ --omega "$omega_long" --alpha 0.02 --tau $tau 2>/dev/null | awk -F, '$1 == "top" {print $2}')"
 done
-# the response grows towards t_s: Delta X_top at omega 3 at the first and last forks of each slip
-"$bin" table fig2_pplus.h5 --curves | awk -F, '$5 == 3 {if (!($1 in first)) first[$1] = $6 " " $7; last[$1] = $6 " " $7}
-  END {for (s in first) print "slip " s ": Delta X_top at omega 3: (t, dx) first fork " first[s] ", last fork " last[s]}' | sort | tee -a "$summary"
+# the response grows towards t_s: Delta X_top at the peak omega at the first and last forks of each slip
+"$bin" table fig2_pplus.h5 --curves | awk -F, -v peak="$peak" '$5 == peak {if (!($1 in first)) first[$1] = $6 " " $7; last[$1] = $6 " " $7}
+  END {for (s in first) print "slip " s ": Delta X_top at omega " peak ": (t, dx) first fork " first[s] ", last fork " last[s]}' | sort | tee -a "$summary"
 plot responses fig2_pplus.h5 -o "$figures/fig2a_responses.png"
 plot profile fig2_pplus.h5 -o "$figures/fig2b_profile.png"
 plot advance fig2_pplus.h5 --rule first -o "$figures/fig2c_advance_first.png"
@@ -103,12 +135,12 @@ for job in fig5_relax fig4_map; do
   cp "$jobs/$job.toml" . && sweep "$job.toml"
 done
 say "## Figs. 4-5 ($(elapsed))"
-plot spectra fig4_map.h5 --omega-af "$omega_af" --slips 3349.4,3611.9,4204.1 -o "$figures/fig4_spectra_map.png"
-plot spectra fig5_relax.h5 --omega-af "$omega_af" --slips 3349.4,3611.9,4204.1 -o "$figures/fig5_spectra_slips.png"
+plot spectra fig4_map.h5 --omega-af "$omega_af" --slips "$spectra_slips" -o "$figures/fig4_spectra_map.png"
+plot spectra fig5_relax.h5 --omega-af "$omega_af" --slips "$spectra_slips" -o "$figures/fig5_spectra_slips.png"
 # Fig. 5: |C^(t, omega)| just before each slip (t_s - t <= 2), during its onset (t - t_s <= 10) and
 # after it (10 ... 20), against its mean well before (5 < t_s - t <= 30): mean and largest, at pi,
 # the measured omega_tr, omega_af and 2 pi
-BIN="$bin" OMEGA_AF="$omega_af" /usr/bin/python3 - <<'PY' | tee -a "$summary"
+BIN="$bin" OMEGA_AF="$omega_af" OMEGA_TR="$omega_tr" /usr/bin/python3 - <<'PY' | tee -a "$summary"
 import csv, math, os, subprocess
 binary = os.environ["BIN"]
 def rows(*args):
@@ -119,7 +151,9 @@ for line in open("fig5_relax.log"):
     if "selected" in line and "t_s =" in line:
         words = line.split()
         starts[words[2]] = float(words[words.index("t_s") + 2])
-for name, omega in [("pi", math.pi), ("omega_tr 2.9", 2.9), ("omega_af", float(os.environ["OMEGA_AF"])), ("2 pi", 2 * math.pi)]:
+omega_tr = float(os.environ["OMEGA_TR"])
+for name, omega in [("pi", math.pi), (f"omega_tr {omega_tr:g}", omega_tr), ("omega_af", float(os.environ["OMEGA_AF"])),
+                    ("2 pi", 2 * math.pi)]:
     parts = []
     for slip, ts in sorted(starts.items()):
         psd = [(float(r["t"]) - ts, float(r["psd"])) for r in rows("spectra", "fig5_relax.h5", "--omega", str(omega)) if r["slip"] == slip]
@@ -136,16 +170,17 @@ PY
 # A job per point: the trajectory to the first slip after t = 300 (the loading phase: the fault
 # sticks between micro-slips; stiffer grains slip less often, so a later start can find none
 # before t = 1500), P+ trains forked 4 ... 24 before it, at 13 frequencies around the expected
-# peak 3 sqrt(k_n / 1350) (10 / W).
+# peak 3 sqrt(k_n / 1350) (10 / W) (times 1.8 for the loaded bottom's higher mode).
 scaling_job() {  # name kn dt n expected_omega
   local grid
-  grid=$(/usr/bin/python3 -c "print(', '.join(f'{$5 * f:.4g}' for f in [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4, 1.6, 2.0, 2.5]))")
+  grid=$(/usr/bin/python3 -c "print(', '.join(f'{$5 * $scale * f:.4g}' for f in [0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.25, 1.4, 1.6, 2.0, 2.5]))")
   cat > "$1.toml" <<JOB
 [trajectory]
 file = "$1_traj.h5"
 until = 1500.0
 snapshot_every = 10.0
 [scene]
+plates.bottom = "$bottom"
 contact.kn = $2
 run.dt = $3
 grains.n = $4
@@ -183,7 +218,8 @@ done
 say "## Figs. 2e-f ($(elapsed)): scaling.csv"
 cat scaling.csv >> "$summary"
 plot scaling scaling.csv -o "$figures/fig2ef_scaling.png"
-# --- the chosen values (issue item 6)
+if [ "$bottom" = fixed ]; then
+# --- the chosen values: which values the SPEC marks (chosen) move the resonance
 NP=$np bash "$root/docs/validation/chosen_values.sh" > /dev/null
 say "## chosen values ($(elapsed)): chosen_values.csv"
 cat chosen_values.csv >> "$summary"
@@ -211,4 +247,14 @@ c_af = math.sqrt(1350 / 6)  # rho = 1 at W = 10
 print(f"mean c = {c:.2f} (spread {min(speeds):.2f} .. {max(speeds):.2f}); the paper's estimate sqrt(k_n / (6 d rho)) = {c_af:.2f}; "
       f"modulus rho c^2 = {c * c:.0f} = k_n / {1350 / (c * c):.2f}")
 PY
+else
+# --- the loaded bottom against the fixed one (bottom_plates.sh, 3 seeds), omega_tr against the
+# plate mass beside the breathing mode, and the grain-size spread
+say "## bottom plates, 3 seeds ($(elapsed)): bottom_plates.sh"
+NP=$np bash "$root/docs/validation/bottom_plates.sh" | tee -a "$summary"
+say "## plate mass ($(elapsed)): plate_mass.sh"
+NP=$np bash "$root/docs/validation/plate_mass.sh" | tee -a "$summary"
+say "## polydispersity ($(elapsed)): polydispersity.sh"
+NP=$np bash "$root/docs/validation/polydispersity.sh" | tee -a "$summary"
+fi
 say "## wall time on $np ranks: $(elapsed)"
