@@ -9,31 +9,14 @@ root=$(cd "$(dirname "$0")/../.." && pwd)
 bin="$root/build/slipfork"
 np=${NP:-2}
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+source "$root/docs/validation/stick_job.sh"
 echo "variant,key,value,slips,below_0.1,largest,W,omega_tr,omega_tr_err,peak_to_background,omega_af,omega_tr_over_omega_af" > chosen_values.csv
 for variant in "paper plates.sphere_mass 1.0" "plate_mass_10 plates.sphere_mass 0.1" "plate_mass_1000 plates.sphere_mass 10.0" \
                "gamma_n_3.7 contact.gamma_n 3.7" "gamma_n_14.8 contact.gamma_n 14.8" "jitter_0 plates.jitter 0.0" \
                "jitter_0.3 plates.jitter 0.3" "packing_0.2 prep.packing 0.2" "packing_0.35 prep.packing 0.35"; do
   read -r name key value <<< "$variant"
-  cat > "chosen_$name.toml" <<JOB
-[trajectory]
-file = "chosen_${name}_traj.h5"
-until = 3000.0
-snapshot_every = 10.0
-[scene]
-plates.bottom = "fixed"
-$key = $value
-[slips]
-from = 2000.0
-count = 1
-[forks]
-offsets = [2.0, 6.0, 10.0, 14.0, 18.0, 22.0]
-[pulses]
-omega = [1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 5.0, 7.0]
-kinds = ["P+"]
-tau = 10.0
-[output]
-file = "chosen_$name.h5"
-JOB
+  stick_job "chosen_$name" "1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 5.0, 7.0" \
+    'plates.bottom = "fixed"' "$key = $value"
   mpirun --oversubscribe -np "$np" "$bin" sweep "chosen_$name.toml" > /dev/null 2> "chosen_$name.log"
   # the rest of the trajectory, for the slip statistics to t = 3000
   "$bin" run --until 3000 --out "chosen_${name}_traj.h5" 2>> "chosen_$name.log"

@@ -17,30 +17,13 @@ np=${NP:-2}
 mkdir -p "$out"
 cd "$out"
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+source "$root/docs/validation/stick_job.sh"
 echo "bottom,plate_mass,W,omega_tr,omega_tr_err" > plate_mass.csv
 for bottom in fixed loaded; do
   for sphere_mass in 0.1 1.0 10.0; do
     name="${bottom}_m${sphere_mass}"
-    cat > "$name.toml" <<JOB
-[trajectory]
-file = "${name}_traj.h5"
-until = 3000.0
-snapshot_every = 10.0
-[scene]
-plates.sphere_mass = $sphere_mass
-plates.bottom = "$bottom"
-[slips]
-from = 2000.0
-count = 1
-[forks]
-offsets = [2.0, 6.0, 10.0, 14.0, 18.0, 22.0]
-[pulses]
-omega = [1.0, 1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 10.0]
-kinds = ["P+"]
-tau = 10.0
-[output]
-file = "$name.h5"
-JOB
+    stick_job "$name" "1.0, 1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 10.0" \
+      "plates.sphere_mass = $sphere_mass" "plates.bottom = \"$bottom\""
     [ -f "$name.done" ] || { mpirun --oversubscribe -np "$np" "$bin" sweep "$name.toml" > /dev/null 2> "$name.log" && touch "$name.done"; }
     "$bin" series "${name}_traj.h5" > "$name.series.csv"
     "$bin" slips "${name}_traj.h5" > "$name.slips.csv"
@@ -76,34 +59,19 @@ PY
 # the onset of the slips above 0.1 d: how far the plate moved 10 time units after t_s, how
 # long it took to cover 10% of the slip, and the exponential growth rate of V_x over the
 # onset, against the plate mass
-/usr/bin/python3 - <<'PY'
-import bisect, csv, glob, math
+VALIDATION="$root/docs/validation" /usr/bin/python3 - <<'PY'
+import math, os, sys
+sys.path.insert(0, os.environ["VALIDATION"])
+from onset import onsets
 print("bottom,plate_mass,slips_above_0.1,moved_in_10 (min..max),time_to_10pct (min..max),growth_rate (min..max),sqrt(M/k_d)")
+span = lambda v, f: f"{min(v):{f}}..{max(v):{f}}" if v else "-"
 for bottom in ("fixed", "loaded"):
     for m in ("0.1", "1.0", "10.0"):
         name = f"{bottom}_m{m}"
-        series = list(csv.DictReader(open(name + ".series.csv")))
-        t = [float(r["t"]) for r in series]
-        X = [float(r["X"]) for r in series]
-        V = [float(r["V_x"]) for r in series]
-        moved, onset, rate = [], [], []
-        for s in csv.DictReader(open(name + ".slips.csv")):
-            size, ts = float(s["size"]), float(s["t_start"])
-            if size < 0.1:
-                continue
-            k0 = bisect.bisect_left(t, ts)
-            k10 = min(bisect.bisect_left(t, ts + 10), len(t) - 1)
-            k = k0
-            while k < len(t) - 1 and X[k] - X[k0] < 0.1 * size:
-                k += 1
-            moved.append(X[k10] - X[k0])
-            onset.append(t[k] - ts)
-            # ln V_x against time from t_s until V_x reaches 1e-2 (at most 30 units): its slope
-            pts = [(t[q] - ts, math.log(V[q])) for q in range(k0, len(t)) if t[q] < ts + 30 and 0 < V[q] < 1e-2]
-            if len(pts) >= 5:
-                mx, my = sum(x for x, _ in pts) / len(pts), sum(y for _, y in pts) / len(pts)
-                rate.append(sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts))
+        rows = onsets(name + ".series.csv", name + ".slips.csv")
+        moved = [r[2] for r in rows]
+        onset = [r[3] for r in rows]
+        rate = [r[4] for r in rows if not math.isnan(r[4])]
         M = 100 * float(m)
-        span = lambda v, f: f"{min(v):{f}}..{max(v):{f}}" if v else "-"
-        print(f"{bottom},{M:g},{len(moved)},{span(moved, '.3g')},{span(onset, '.1f')},{span(rate, '.3f')},{math.sqrt(M):.1f}")
+        print(f"{bottom},{M:g},{len(rows)},{span(moved, '.3g')},{span(onset, '.1f')},{span(rate, '.3f')},{math.sqrt(M):.1f}")
 PY

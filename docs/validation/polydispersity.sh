@@ -35,53 +35,26 @@ done
 echo "bottom,polydispersity,W,omega_tr,omega_tr_err,slips_above_0.1,moved_in_10,time_to_10pct"
 np=${NP:-2}
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+source "$root/docs/validation/stick_job.sh"
 for delta in 0.0 0.1 0.2; do
   name="${bottom}_poly${delta}_sweep"
-  cat > "$name.toml" <<JOB
-[trajectory]
-file = "${name}_traj.h5"
-until = 3000.0
-snapshot_every = 10.0
-[scene]
-plates.bottom = "$bottom"
-grains.polydispersity = $delta
-[slips]
-from = 2000.0
-count = 1
-[forks]
-offsets = [2.0, 6.0, 10.0, 14.0, 18.0, 22.0]
-[pulses]
-omega = [1.0, 1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 10.0]
-kinds = ["P+"]
-tau = 10.0
-[output]
-file = "$name.h5"
-JOB
+  stick_job "$name" "1.0, 1.5, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0, 4.5, 5.0, 5.25, 5.5, 5.75, 6.0, 6.5, 7.5, 10.0" \
+    "plates.bottom = \"$bottom\"" "grains.polydispersity = $delta"
   [ -f "$name.done" ] || { mpirun --oversubscribe -np "$np" "$bin" sweep "$name.toml" > /dev/null 2> "$name.log" && touch "$name.done"; }
   "$bin" series "${name}_traj.h5" > "$name.series.csv"
   "$bin" slips "${name}_traj.h5" > "$name.slips.csv"
   "$bin" resonance "$name.h5" > "$name.resonance.csv"
-  /usr/bin/python3 - "$bottom" "$delta" "$name" <<'PY'
-import bisect, csv, sys
+  VALIDATION="$root/docs/validation" /usr/bin/python3 - "$bottom" "$delta" "$name" <<'PY'
+import csv, os, sys
+sys.path.insert(0, os.environ["VALIDATION"])
+from onset import onsets
 bottom, delta, name = sys.argv[1:4]
-series = list(csv.DictReader(open(name + ".series.csv")))
-t = [float(r["t"]) for r in series]
-X = [float(r["X"]) for r in series]
-W = [float(r["W"]) for r, time in zip(series, t) if time > 1000]
+W = [float(r["W"]) for r in csv.DictReader(open(name + ".series.csv")) if float(r["t"]) > 1000]
 r = next(csv.DictReader(open(name + ".resonance.csv")), {"omega_tr": "", "omega_tr_err": ""})
-moved, onset = [], []
-for s in csv.DictReader(open(name + ".slips.csv")):
-    size, ts = float(s["size"]), float(s["t_start"])
-    if size < 0.1:
-        continue
-    k0 = bisect.bisect_left(t, ts)
-    k10 = min(bisect.bisect_left(t, ts + 10), len(t) - 1)
-    k = k0
-    while k < len(t) - 1 and X[k] - X[k0] < 0.1 * size:
-        k += 1
-    moved.append(f"{X[k10] - X[k0]:.3g}")
-    onset.append(f"{t[k] - ts:.1f}")
-print(f"{bottom},{delta},{sum(W) / len(W):.3f},{r['omega_tr']},{r['omega_tr_err']},{len(moved)},{' '.join(moved) or '-'},{' '.join(onset) or '-'}")
+rows = onsets(name + ".series.csv", name + ".slips.csv")
+moved = " ".join(f"{x[2]:.3g}" for x in rows) or "-"
+onset = " ".join(f"{x[3]:.1f}" for x in rows) or "-"
+print(f"{bottom},{delta},{sum(W) / len(W):.3f},{r['omega_tr']},{r['omega_tr_err']},{len(rows)},{moved},{onset}")
 PY
 done
 # the relaxation spectra at each polydispersity: relaxation replicas every 0.5 over the 30

@@ -43,8 +43,8 @@ elapsed() { echo "$(( $(date +%s) - start )) s"; }
 "$bin" slips paper_traj.h5 > slips.csv
 "$bin" series paper_traj.h5 > series.csv
 say "## Fig. 1: scene paper, plates.bottom = $bottom, seed 1, t = 0 .. 5000 ($(elapsed))"
-/usr/bin/python3 - <<'PY' | tee -a "$summary"
-import csv
+VALIDATION="$root/docs/validation" /usr/bin/python3 - <<'PY' | tee -a "$summary"
+import csv, os, sys
 slips = list(csv.DictReader(open("slips.csv")))
 sizes = [float(s["size"]) for s in slips]
 series = list(csv.DictReader(open("series.csv")))
@@ -60,28 +60,15 @@ X = [float(r["X"]) for r in series]
 import bisect
 def X_at(time):
     return X[min(bisect.bisect_left(t, time), len(t) - 1)]
-import math
-V = [float(r["V_x"]) for r in series]
-def growth_rate(ts):
-    # the slip's onset as an exponential acceleration: the least-squares slope of ln V_x from
-    # t_s (V_x = slips.threshold) until V_x reaches 1e-2 or 30 time units have passed
-    k = bisect.bisect_left(t, ts)
-    pts = []
-    while k < len(t) and t[k] < ts + 30 and V[k] < 1e-2:
-        if V[k] > 0:
-            pts.append((t[k] - ts, math.log(V[k])))
-        k += 1
-    if len(pts) < 5:
-        return float("nan")
-    mx = sum(x for x, _ in pts) / len(pts)
-    my = sum(y for _, y in pts) / len(pts)
-    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+sys.path.insert(0, os.environ["VALIDATION"])
+from onset import onsets
+rates = {ts: rate for _, ts, _, _, rate in onsets("series.csv", "slips.csv")}
 for s in slips:
     if float(s["size"]) >= 0.1:
         ts = float(s["t_start"])
         print(f"slip at t_s {ts:g} (size {float(s['size']):.3g}, duration {float(s['t_end']) - ts:.1f}): X(t_s + s) - X(t_s) = "
               + ", ".join(f"{X_at(ts + d) - X_at(ts):.3g} at s = {d}" for d in (5, 10, 20, 40, 80))
-              + f"; growth rate of V_x over the onset {growth_rate(ts):.3f}")
+              + f"; growth rate of V_x over the onset {rates[ts]:.3f}")
 PY
 plot stickslip paper_traj.h5 --from 3000 --to 5000 -o "$figures/fig1_stickslip.png"
 plot sizes paper_traj.h5 -o "$figures/slip_sizes.png"
