@@ -100,8 +100,11 @@ TEST_CASE("a resumed engine equals the uninterrupted run bit for bit at every ki
 }
 
 TEST_CASE("slipfork run resumed from its file equals an uninterrupted run", "[exactness]") {
-  const fs::path dir = scratch_dir("run_resume");
-  const auto base = small_scene_overrides();
+  const std::string bottom = GENERATE(as<std::string>{}, "fixed", "loaded");
+  INFO("plates.bottom = " << bottom);
+  const fs::path dir = scratch_dir("run_resume_" + bottom);
+  auto base = small_scene_overrides();
+  base.push_back("plates.bottom=" + bottom);
   RunOptions whole{"", base, 20.0, (dir / "whole.h5").string(), 2.5, 10};
   REQUIRE(run_command(whole) == 0);
   RunOptions first = whole;
@@ -114,6 +117,7 @@ TEST_CASE("slipfork run resumed from its file equals an uninterrupted run", "[ex
   REQUIRE(run_command(rest) == 0);
 
   check_same_trajectory(whole.out, rest.out);
+  CHECK(TrajectoryFile(rest.out).series().Z_bottom == TrajectoryFile(whole.out).series().Z_bottom);
   fs::remove_all(dir);
 }
 

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <fstream>
 #include <functional>
 #include <sstream>
@@ -63,7 +64,8 @@ const std::string kScene = "--set grains.n=200 --set box.lx=8 --set box.ly=5 --s
 const std::string kBox = "--set box.lx=8 --set box.ly=5 --set drive.vd=0.1";
 
 // A small trajectory and its export at t = 2 (moving grains: velocities
-// and spins are non-zero), made once for every test of this file.
+// and spins are non-zero; a loaded bottom plate moves too), made once per
+// bottom plate for every test of this file.
 struct Exported {
   fs::path dir, traj, data;
   ~Exported() {
@@ -71,13 +73,15 @@ struct Exported {
     if (!dir.empty()) fs::remove_all(dir, ignored);
   }
 };
-const Exported& exported() {
-  static Exported x;
+const Exported& exported(const std::string& bottom = "fixed") {
+  static std::map<std::string, Exported> made;
+  Exported& x = made[bottom];
   if (x.dir.empty()) {
-    x.dir = scratch_dir("import");
+    x.dir = scratch_dir("import_" + bottom);
     x.traj = x.dir / "source.h5";
     x.data = x.dir / "source.data";
-    REQUIRE(run_slipfork("run " + kScene + " --until 2 --snapshot-every 1 --out " + x.traj.string()) == 0);
+    REQUIRE(run_slipfork("run " + kScene + " --set plates.bottom=" + bottom + " --until 2 --snapshot-every 1 --out " +
+                         x.traj.string()) == 0);
     REQUIRE(run_slipfork("export " + x.traj.string() + " --at 2 --format lammps-data -o " + x.data.string()) == 0);
   }
   return x;
@@ -334,20 +338,6 @@ TEST_CASE("a top plate carried many boxes away still round-trips its wrapped pos
 
 namespace {
 
-// The same scene with a loaded bottom plate, exported at t = 2 (the plate
-// moves: its V_Z is not zero), made once for the tests below.
-const Exported& exported_loaded() {
-  static Exported x;
-  if (x.dir.empty()) {
-    x.dir = scratch_dir("import_loaded");
-    x.traj = x.dir / "source.h5";
-    x.data = x.dir / "source.data";
-    REQUIRE(run_slipfork("run " + kScene + " --set plates.bottom=loaded --until 2 --snapshot-every 1 --out " + x.traj.string()) == 0);
-    REQUIRE(run_slipfork("export " + x.traj.string() + " --at 2 --format lammps-data -o " + x.data.string()) == 0);
-  }
-  return x;
-}
-
 // Index (0-based) of the Velocities line of atom `id`.
 std::size_t velocity_line(const std::vector<std::string>& lines, std::size_t id) {
   std::size_t v = 0;
@@ -358,7 +348,7 @@ std::size_t velocity_line(const std::vector<std::string>& lines, std::size_t id)
 }  // namespace
 
 TEST_CASE("a loaded bottom plate: export and import give back the positions, velocities and plate state", "[import]") {
-  const Exported& e = exported_loaded();
+  const Exported& e = exported("loaded");
   TrajectoryFile file(e.traj.string());
   const Config& config = file.header().config;
   REQUIRE(config.plates.bottom == BottomPlateMode::Loaded);
@@ -452,7 +442,7 @@ TEST_CASE("a loaded bottom plate: export and import give back the positions, vel
 }
 
 TEST_CASE("a loaded bottom plate through the CLI: run --from-data, export again byte for byte, refusals", "[import]") {
-  const Exported& e = exported_loaded();
+  const Exported& e = exported("loaded");
   const fs::path dir = scratch_dir("import_loaded_cli");
   const std::string original = read_text(e.data);
   const auto good = split_lines(original);

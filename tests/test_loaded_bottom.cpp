@@ -163,25 +163,12 @@ const LoadedTrajectory& loaded_trajectory() {
 
 }  // namespace
 
-TEST_CASE("a loaded-bottom run resumed from its file equals the uninterrupted run, its series carrying Z_bottom", "[loaded]") {
-  const fs::path dir = scratch_dir("loaded_resume");
-  RunOptions whole{"", loaded_overrides(), 12.0, (dir / "whole.h5").string(), 2.5, 1};
-  REQUIRE(run_command(whole) == 0);
-  RunOptions first = whole;
-  first.out = (dir / "parts.h5").string();
-  first.until = 7.5;
-  REQUIRE(run_command(first) == 0);
-  RunOptions rest = first;
-  rest.until = 12.0;
-  rest.overrides.clear();  // the stored configuration: loaded
-  REQUIRE(run_command(rest) == 0);
-  check_same_trajectory(whole.out, rest.out);
-
-  const TrajectoryFile file(whole.out);
+TEST_CASE("a loaded-bottom trajectory's series carries Z_bottom and its snapshots the plate's state", "[loaded]") {
+  // (resumes: tests/test_exactness.cpp, for both bottom plates)
+  const TrajectoryFile file(loaded_trajectory().path);
   CHECK(file.header().config.plates.bottom == BottomPlateMode::Loaded);
   const Series s = file.series();
   REQUIRE(s.Z_bottom.size() == s.size());
-  CHECK(s.Z_bottom == TrajectoryFile(rest.out).series().Z_bottom);
   double lowest = s.Z_bottom.front(), highest = lowest;
   for (std::size_t k = 0; k < s.size(); ++k) {
     CHECK(same_bits(s.W[k], s.Z[k] - s.Z_bottom[k]));  // W = Z_top - Z_bottom
@@ -195,7 +182,6 @@ TEST_CASE("a loaded-bottom run resumed from its file equals the uninterrupted ru
   const auto sum = checksum(snap);
   snap.bottom_plate[1] = std::nextafter(snap.bottom_plate[1], 1.0);
   CHECK(checksum(snap) != sum);
-  fs::remove_all(dir);
 }
 
 TEST_CASE("a loaded-bottom snapshot and a fixed-bottom configuration refuse each other", "[loaded]") {
