@@ -56,10 +56,28 @@ std::string number(const std::optional<double>& v) {
 
 }  // namespace
 
-void write_advance_table(const ResultsContent& c, double beta, AdvanceRule rule, std::ostream& out) {
+void write_advance_table(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
   const auto slips = slips_by_index(c);
   out << "slip,t_s,size,kind,shape,alpha,omega,dt_a,note\n";
   char line[512];
+  // rows in table order; a slip with no fork time in its window has no curve, only this note
+  std::map<CurveKey, std::string> rows;
+  for (const auto& s : c.slips) {
+    if (!fork_steps(job, s.t_start, s.window_start, c.dt).empty()) continue;
+    const std::string note = std::isfinite(s.window_start)
+                                 ? "no fork time in the window (" + number(s.t_start - s.window_start) +
+                                       " long; forks.spacing " + number(job.spacing) + ")"
+                                 : "no fork time (the fork offsets fall outside the trajectory)";
+    for (const PulseKind kind : job.kinds)
+      for (const PulseShape shape : job.shapes)
+        for (const double alpha : job.alphas)
+          for (const double omega : job.omegas) {
+            std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,,%s\n", static_cast<long long>(s.index),
+                          s.t_start, s.size, names(static_cast<int>(kind), static_cast<int>(shape)).c_str(), alpha, omega,
+                          note.c_str());
+            rows[{s.index, static_cast<int>(kind), static_cast<int>(shape), alpha, omega}] = line;
+          }
+  }
   for (const auto& [key, curve] : curves_before_slips(c)) {
     const auto& [slip, kind, shape, alpha, omega] = key;
     const SlipRecord& s = slips.at(slip);
@@ -72,8 +90,9 @@ void write_advance_table(const ResultsContent& c, double beta, AdvanceRule rule,
     const std::string note = a.lower_bound ? a.note + " (dt_a >= " + number(a.lower_bound) + ")" : a.note;
     std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,%s,%s\n", static_cast<long long>(slip), s.t_start, s.size,
                   names(kind, shape).c_str(), alpha, omega, number(a.dt_a).c_str(), note.c_str());
-    out << line;
+    rows[key] = line;
   }
+  for (const auto& [key, row] : rows) out << row;
 }
 
 void write_curves(const ResultsContent& c, std::ostream& out) {
@@ -108,7 +127,7 @@ int table_command(const TableOptions& o, std::ostream& out) {
     write_profiles(c, out);
   } else {
     const SweepJob job = parse_job(c.job_text, c.job_origin);
-    write_advance_table(c, o.beta.value_or(job.beta), o.rule ? asked_rule : job.rule, out);
+    write_advance_table(c, job, o.beta.value_or(job.beta), o.rule ? asked_rule : job.rule, out);
   }
   return 0;
 }

@@ -11,8 +11,12 @@
 
 namespace slipfork {
 
-// slip,t_s,size,kind,shape,alpha,omega,dt_a,note
-void write_advance_table(const ResultsContent& results, double beta, AdvanceRule rule, std::ostream& out);
+struct SweepJob;
+// slip,t_s,size,kind,shape,alpha,omega,dt_a,note. A selected slip whose fork
+// window holds no fork time of the job's grid gets a row per kind, shape,
+// alpha and omega of the job with an empty dt_a and a note saying so.
+void write_advance_table(const ResultsContent& results, const SweepJob& job, double beta, AdvanceRule rule,
+                         std::ostream& out);
 // slip,kind,shape,alpha,omega,t,dx,response
 void write_curves(const ResultsContent& results, std::ostream& out);
 // slip,kind,shape,alpha,omega,t,z,dx,response: the layer profiles Pi(t, z)

@@ -735,7 +735,7 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run, 
         std::fprintf(stderr, "slipfork: %s\n", e.what());
         MPI_Abort(MPI_COMM_WORLD, dynamic_cast<const InputError*>(&e) ? 2 : dynamic_cast<const IoError*>(&e) ? 4 : 3);
       }
-      if (code == 0 && master) write_advance_table(read_results(job.results), job.beta, job.rule, out);
+      if (code == 0 && master) write_advance_table(read_results(job.results), job, job.beta, job.rule, out);
     } else {
       int ok = 0;
       MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);

@@ -572,3 +572,40 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
   }
   fs::remove_all(dir);
 }
+
+TEST_CASE("a selected slip whose window holds no fork time gets table rows that say so", "[sweep]") {
+  // Forks every 3 from the end of the previous slip (of any size): slips that follow the one
+  // before within 3 time units have no fork time in their window.
+  const fs::path dir = scratch_dir("sweep_no_fork");
+  JobSpec job;
+  job.forks = "from = \"previous_slip\"\nprevious_min_size = 0.00001\nwindow = 3.0\nspacing = 3.0\n";
+  job.slips = "min_size = 0.0005\ncount = 3\n";
+  job.pulses = "omega = [1.0, 3.0]\nkinds = [\"P+\"]\nalpha = [0.02]\ntau = 2.0\n";
+  write_text(dir / "job.toml", job.text());
+  const Outcome s = sweep_in(dir);
+  INFO(s.err);
+  REQUIRE(s.code == 0);
+  const ResultsContent c = read_results((dir / "results.h5").string());
+  const SweepJob parsed = parse_job(job.text(), "job");
+  std::set<std::int64_t> empty_slips;
+  for (const auto& sl : c.slips)
+    if (fork_steps(parsed, sl.t_start, sl.window_start, c.dt).empty()) empty_slips.insert(sl.index);
+  REQUIRE(!empty_slips.empty());  // the case this test is about
+  const Outcome t = slipfork_in(dir, "table results.h5");
+  REQUIRE(t.code == 0);
+  CHECK(t.out == s.out);  // the sweep prints the same table
+  std::map<std::int64_t, int> rows;
+  for (const auto& line : lines_of(t.out)) {
+    const auto f = fields_of(line);
+    REQUIRE(f.size() == 9);
+    if (f[0] == "slip") continue;
+    const std::int64_t slip = std::stoll(f[0]);
+    if (!empty_slips.count(slip)) continue;
+    INFO(line);
+    CHECK(f[7].empty());  // no dt_a
+    CHECK(f[8].rfind("no fork time in the window (", 0) == 0);
+    CHECK(f[8].find("forks.spacing 3)") != std::string::npos);
+    ++rows[slip];
+  }
+  for (const auto slip : empty_slips) CHECK(rows[slip] == 2);  // one per omega of the job
+}
