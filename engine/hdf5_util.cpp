@@ -154,6 +154,12 @@ void keep_as_segment(const std::string& path, const std::string& dir, const std:
   } else if (errno != EEXIST) {
     fail(errno);
   }
+  // Already kept (a write that failed after keeping it, now retried): linking again would leave
+  // the temporary name behind, since rename onto another link of the same file does nothing.
+  struct stat kept {}, current {};
+  if (::stat(target.c_str(), &kept) == 0 && ::stat(path.c_str(), &current) == 0 && kept.st_dev == current.st_dev &&
+      kept.st_ino == current.st_ino)
+    return;
   ::unlink(tmp.c_str());
   if (::link(path.c_str(), tmp.c_str()) != 0) {
     const int cause = errno;
@@ -166,6 +172,7 @@ void keep_as_segment(const std::string& path, const std::string& dir, const std:
     ::unlink(tmp.c_str());
     fail(cause);
   }
+  ::unlink(tmp.c_str());  // gone after a real rename; left by one onto a link of the same file
   sync_directory_of(target);
 }
 

@@ -6,6 +6,7 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "engine/hdf5_util.hpp"
@@ -194,5 +195,28 @@ TEST_CASE("results writes are segments: every row read back, an uncommitted link
   } catch (const InputError& e) {
     CHECK(std::string(e.what()).find("000000000001.h5") != std::string::npos);
   }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("keeping a file as a segment twice leaves one link and no temporary name", "[segments]") {
+  // A results write that fails after keeping the main file as its segment (a full disk), then is
+  // retried, keeps the same file again: the rename of the new link onto the existing one does
+  // nothing (POSIX: both name one file), so the temporary link must not be made at all.
+  const fs::path dir = scratch_dir("segments_twice");
+  const std::string main = (dir / "results.h5").string(), seg = h5::segment_dir(main);
+  h5::write_atomically(main, false, [](hid_t file) { h5::write_attribute<std::int32_t>(file, "x", 1); });
+  for (int attempt = 0; attempt < 3; ++attempt) h5::keep_as_segment(main, seg, "000000000007.h5");
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(seg)) names.push_back(e.path().filename().string());
+  CHECK(names == std::vector<std::string>{"000000000007.h5"});
+  CHECK(fs::equivalent(seg + "/000000000007.h5", main));
+  CHECK(fs::hard_link_count(main) == 2);
+  // and a new main file (the next write) is kept under its own name beside it
+  h5::write_atomically(main, false, [](hid_t file) { h5::write_attribute<std::int32_t>(file, "x", 2); });
+  h5::keep_as_segment(main, seg, "000000000008.h5");
+  names.clear();
+  for (const auto& e : fs::directory_iterator(seg)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  CHECK(names == std::vector<std::string>{"000000000007.h5", "000000000008.h5"});
   fs::remove_all(dir);
 }
