@@ -188,24 +188,25 @@ TEST_CASE("a refined sweep resumed from any stored prefix, or killed and resumed
     }
   }
   {  // SIGKILL mid-sweep, resumed with another rank count
+    // Each try from an empty directory, the kill time lowered until a kill lands before the
+    // sweep has stored every row (the results reach the file in a few large writes, so which
+    // stage it lands in varies; the states inside the bisection are the stored-prefix cuts above).
     const fs::path dir = base / "killed";
-    fs::create_directories(dir);
-    write_text(dir / "job.toml", job.text());
-    int mid = 0;
+    bool killed = false;
     double delay = 1.0;
-    for (int attempt = 0; attempt < 8 && mid == 0; ++attempt) {
+    std::string tries;
+    for (int attempt = 0; attempt < 10 && !killed; ++attempt) {
+      fs::remove_all(dir);
+      fs::create_directories(dir);
+      write_text(dir / "job.toml", job.text());
       const int code = sweep_killed_after(dir, 2, delay);
       const std::size_t done = fs::exists(dir / "results.h5") ? read_results((dir / "results.h5").string()).results.size() : 0;
-      if (code == 137 && done > ends[8] && done < rows.size()) ++mid;  // killed during the bisection
-      if (code == 137 && done <= ends[8]) delay += 0.4;
-      if (code == 0) {  // finished first: start over, killing sooner
-        fs::remove_all(dir);
-        fs::create_directories(dir);
-        write_text(dir / "job.toml", job.text());
-        delay *= 0.7;
-      }
+      tries += "after " + std::to_string(delay) + " s: exit " + std::to_string(code) + ", " + std::to_string(done) + " rows; ";
+      killed = code == 137 && done < rows.size();
+      delay *= 0.7;
     }
-    if (mid == 0) WARN("no kill landed in the bisection; resumed from wherever the last one did");
+    INFO(tries << "(of " << rows.size() << " rows)");
+    REQUIRE(killed);
     check_resumed_equals(dir, 0, whole);
   }
   fs::remove_all(base);

@@ -542,32 +542,42 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
     }
   }
 
-  {  // failed tasks are reported once, also after a rerun
-    // tau off the step grid: refused up front, or every task fails
-    const fs::path d2 = scratch_dir("sweep_failed");
+  {  // tau off the step grid is refused up front, naming the key
+    const fs::path d2 = scratch_dir("sweep_tau_off_grid");
     JobSpec j = job;
     j.pulses = "omega = [3.0, 30.0]\nkinds = [\"P+\", \"P-\"]\nalpha = [0.02]\ntau = 2.0012\n";
     write_text(d2 / "job.toml", j.text());
     const Outcome f = sweep_in(d2);
     INFO(f.err);
-    if (f.code == 2) {
-      CHECK(f.err.find("pulses.tau") != std::string::npos);
-    } else {
-      WARN("pulses.tau = 2.0012 (not a whole number of steps) is accepted and every task fails");
-      REQUIRE(f.code == 0);
-      const ResultsContent fc = read_results((d2 / "results.h5").string());
-      CHECK(fc.results.empty());
-      const SweepJob fj = parse_job(j.text(), "job");
-      const std::size_t tasks = expected_replicas(fc, fj) / 4;
-      CHECK(fc.failed.size() == tasks);
-      check_status(d2, fc, fj);
-      REQUIRE(sweep_in(d2).code == 0);
-      const ResultsContent again = read_results((d2 / "results.h5").string());
-      CHECK(again.failed.size() == tasks);  // not listed twice
-      const StatusNumbers st = parse_status(slipfork_in(d2, "status results.h5").out);
-      CHECK(st.failed == static_cast<long>(tasks));
-      CHECK(st.pending == 0);
-    }
+    CHECK(f.code == 2);
+    CHECK(f.err.find("pulses.tau") != std::string::npos);
+    CHECK(!fs::exists(d2 / "results.h5"));
+    fs::remove_all(d2);
+  }
+
+  {  // failed tasks are reported once, also after a rerun
+    // P+ trains of 200 times the load: every replica's overlap guard fires, so every task fails
+    const fs::path d2 = scratch_dir("sweep_failed");
+    JobSpec j = job;
+    j.pulses = "omega = [3.0, 30.0]\nkinds = [\"P+\"]\nalpha = [200.0]\ntau = 2.0\n";
+    write_text(d2 / "job.toml", j.text());
+    const Outcome f = sweep_in(d2);
+    INFO(f.err);
+    REQUIRE(f.code == 0);
+    const ResultsContent fc = read_results((d2 / "results.h5").string());
+    CHECK(fc.results.empty());
+    const SweepJob fj = parse_job(j.text(), "job");
+    const std::size_t tasks = expected_replicas(fc, fj) / replicas_per_fork(fj);
+    REQUIRE(tasks > 0);
+    CHECK(fc.failed.size() == tasks);
+    for (const auto& failure : fc.failed) CHECK(failure.message.find("guard.max_overlap") != std::string::npos);
+    check_status(d2, fc, fj);
+    REQUIRE(sweep_in(d2).code == 0);
+    const ResultsContent again = read_results((d2 / "results.h5").string());
+    CHECK(again.failed.size() == tasks);  // not listed twice
+    const StatusNumbers st = parse_status(slipfork_in(d2, "status results.h5").out);
+    CHECK(st.failed == static_cast<long>(tasks));
+    CHECK(st.pending == 0);
     fs::remove_all(d2);
   }
   fs::remove_all(dir);
