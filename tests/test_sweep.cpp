@@ -385,6 +385,9 @@ TEST_CASE("a malformed job file exits 2 with a message naming the key or section
   cases.push_back({"an unknown kind", "P*",
                    with([](JobSpec& j) { j.pulses = "omega = [3.0]\nkinds = [\"P*\"]\ntau = 2.0\n"; })});
   cases.push_back({"a bad scene key", "grains.n", with([](JobSpec& j) { j.scene = "grains.n = -5\n"; })});
+  cases.push_back({"an unknown bottom plate", "plates.bottom",
+                   with([](JobSpec& j) { j.scene = "plates.bottom = \"floating\"\n"; })});
+  cases.push_back({"an unknown pulsed plate", "pulses.plates", with([](JobSpec& j) { *j.pulses += "plates = \"bottom\"\n"; })});
   cases.push_back({"output onto the trajectory", "output.file", with([](JobSpec& j) { j.output = "file = \"traj.h5\"\n"; })});
   cases.push_back({"invalid TOML", "not valid TOML", with([](JobSpec& j) { j.extra = "[slips\nmin_size = = 1\n"; })});
   cases.push_back({"an empty output file name", "output.file", with([](JobSpec& j) { j.output = "file = \"\"\n"; })});
