@@ -56,6 +56,7 @@ add_library(slipfork_core STATIC
   jobs/file_lock.cpp
   jobs/job.cpp
   jobs/results_file.cpp
+  jobs/choices.cpp
   jobs/sweep.cpp
   jobs/reduce.cpp
   jobs/selection.cpp

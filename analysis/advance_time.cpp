@@ -7,12 +7,6 @@
 
 namespace slipfork {
 
-AdvanceRule parse_rule(const std::string& name) {
-  if (name == "first") return AdvanceRule::First;
-  if (name == "stay") return AdvanceRule::Stay;
-  throw InputError("--rule: expected first or stay, got '" + name + "'");
-}
-
 std::string rule_name(AdvanceRule rule) { return rule == AdvanceRule::First ? "first" : "stay"; }
 
 namespace {

@@ -13,8 +13,6 @@ namespace slipfork {
 // literal definition); Stay: the earliest fork time from which it stays above it up to t_s.
 enum class AdvanceRule { First, Stay };
 
-// "first" / "stay"; anything else throws InputError naming --rule and the expected values.
-AdvanceRule parse_rule(const std::string& name);
 std::string rule_name(AdvanceRule rule);
 
 struct AdvanceTime {

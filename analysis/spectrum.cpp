@@ -76,7 +76,7 @@ double psd_at(const Spectrum& spectrum, double omega) {
                                 std::to_string(p.size()) + " values");
   if (!(omega >= 0.0 && omega <= w.back())) {
     char msg[160];
-    std::snprintf(msg, sizeof msg, "--omega: %.10g is outside the spectrum's range [0, %.10g]", omega, w.back());
+    std::snprintf(msg, sizeof msg, "omega = %.10g is outside the spectrum's range [0, %.10g]", omega, w.back());
     throw InputError(msg);
   }
   // First grid point at or above omega; omega == 0 or a grid point gives that point's value exactly.

@@ -80,13 +80,6 @@ std::vector<Sphere> spheres(const Engine& engine) {
 
 }  // namespace
 
-ViewerFormat parse_viewer_format(const std::string& name, const std::string& option) {
-  if (name == "xyz") return ViewerFormat::Xyz;
-  if (name == "vtk") return ViewerFormat::Vtk;
-  if (name == "lammps-data") return ViewerFormat::LammpsData;
-  throw InputError(option + " '" + name + "': expected xyz, vtk or lammps-data");
-}
-
 const char* viewer_extension(ViewerFormat format) {
   switch (format) {
     case ViewerFormat::Xyz: return ".xyz";

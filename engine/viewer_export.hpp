@@ -15,8 +15,6 @@
 namespace slipfork {
 
 enum class ViewerFormat { Xyz, Vtk, LammpsData };
-// "xyz", "vtk" or "lammps-data"; InputError naming `option` otherwise.
-ViewerFormat parse_viewer_format(const std::string& name, const std::string& option);
 // ".xyz", ".vtp", ".data"
 const char* viewer_extension(ViewerFormat format);
 

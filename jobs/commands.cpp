@@ -17,8 +17,10 @@
 #include "engine/lammps_import.hpp"
 #include "engine/prepare.hpp"
 #include "engine/snapshot.hpp"
+#include "engine/steps.hpp"
 #include "engine/trajectory_file.hpp"
 #include "engine/viewer_export.hpp"
+#include "jobs/choices.hpp"
 #include "jobs/driver.hpp"
 #include "jobs/progress.hpp"
 #include "replica/fork.hpp"
@@ -133,8 +135,8 @@ void print_fork(const ForkPoint& fork) {
 
 int fork_command(const ForkOptions& o, std::ostream& out) {
   Perturbation p;
-  p.kind = parse_kind(o.kind);
-  p.shape = parse_shape(o.shape);
+  p.kind = parse_kind(o.kind, "--kind");
+  p.shape = parse_shape(o.shape, "--shape");
   if (o.omega.has_value() == o.pulses.has_value()) throw InputError("give exactly one of --omega and --pulses");
   if (!(o.tau > 0)) throw InputError("--tau must be > 0");
   if (o.pulses && !(*o.pulses > 0)) throw InputError("--pulses must be > 0");
@@ -159,7 +161,9 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
     throw InputError("--frames-format '" + o.frames_format + "': expected vtk or xyz");
   }
   const ReplicaMode mode = parse_replica_mode(o.replicas, "--replicas");
-  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
+  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at, "--at");
+  // the replica runs at dt / k: tau must be whole steps of it (run_replica's check, named by the flag)
+  whole_steps(p.tau, fork.config.run.dt / static_cast<double>(step_divisor(p.omega, fork.config.run.dt)), "--tau");
   print_fork(fork);
   ReferenceCache cache;
   const Response r = respond_all(fork, {p}, cache, mode).front();
@@ -203,7 +207,9 @@ int fork_command(const ForkOptions& o, std::ostream& out) {
 
 int relax_command(const RelaxOptions& o, std::ostream& out) {
   if (!(o.window > 0)) throw InputError("--window must be > 0");
-  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
+  if (o.every < 1) throw InputError("--every must be >= 1 step");
+  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at, "--at");
+  whole_steps(o.window, fork.config.run.dt, "--window");  // relax's own check, named by the flag
   print_fork(fork);
   const Relaxation r = relax(fork, o.window, o.every);
   char line[96];
@@ -299,7 +305,7 @@ int export_command(const ExportOptions& options) {
 int profile_command(const ProfileOptions& o, std::ostream& out) {
   if (!(o.bin > 0) || !std::isfinite(o.bin))
     throw InputError("--bin must be > 0: the bin width in grain diameters (default 0.05)");
-  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at);
+  const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at, "--at");
   print_fork(fork);
   const Engine engine = replica_engine(fork, 1);
   const Particles& g = engine.particles();

@@ -9,6 +9,8 @@
 
 #include <toml++/toml.h>
 
+#include "jobs/choices.hpp"
+
 namespace slipfork {
 namespace {
 
@@ -283,14 +285,14 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   for (const double w : job.omegas) require(w > 0, r, "pulses.omega", "must all be > 0");
   for (const auto& k : r.strings(pulses, "pulses", "kinds", {"P+"})) {
     try {
-      job.kinds.push_back(parse_kind(k));
+      job.kinds.push_back(parse_kind(k, "pulses.kinds"));
     } catch (const InputError&) {
       r.fail("pulses.kinds", "has '" + k + "': expected P+, P-, sigma+ or sigma-");
     }
   }
   for (const auto& s : r.strings(pulses, "pulses", "shapes", {"train"})) {
     try {
-      job.shapes.push_back(parse_shape(s));
+      job.shapes.push_back(parse_shape(s, "pulses.shapes"));
     } catch (const InputError&) {
       r.fail("pulses.shapes", "has '" + s + "': expected train, single or sine");
     }
@@ -324,7 +326,7 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
     require(job.beta > 0 && job.beta <= 1, r, "reduce.beta", "must be in (0, 1]");
     const std::string rule = r.string(*reduce, "reduce", "rule", std::string("first"));
     require(rule == "first" || rule == "stay", r, "reduce.rule", "must be \"first\" or \"stay\"");
-    job.rule = parse_rule(rule);
+    job.rule = parse_rule(rule, "reduce.rule");
   }
 
   const toml::table& output = *r.section("output", true);

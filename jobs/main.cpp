@@ -7,6 +7,7 @@
 
 #include "engine/engine.hpp"
 #include "engine/trajectory_file.hpp"
+#include "jobs/choices.hpp"
 #include "jobs/commands.hpp"
 #include "jobs/reduce.hpp"
 #include "jobs/sweep.hpp"

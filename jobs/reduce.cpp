@@ -4,11 +4,13 @@
 #include <cstdio>
 #include <map>
 #include <set>
+#include <sstream>
 #include <tuple>
 #include <vector>
 
 #include "analysis/resonance.hpp"
 #include "analysis/spectrum.hpp"
+#include "jobs/choices.hpp"
 #include "jobs/job.hpp"
 #include "replica/perturbation.hpp"
 
@@ -118,7 +120,7 @@ void write_profiles(const ResultsContent& c, std::ostream& out) {
 
 int table_command(const TableOptions& o, std::ostream& out) {
   if (o.beta && !(*o.beta > 0 && *o.beta <= 1)) throw InputError("--beta must be in (0, 1]");
-  const AdvanceRule asked_rule = o.rule ? parse_rule(*o.rule) : AdvanceRule::First;
+  const AdvanceRule asked_rule = o.rule ? parse_rule(*o.rule, "--rule") : AdvanceRule::First;
   if (o.curves && o.profiles) throw InputError("--curves and --profiles exclude each other");
   const ResultsContent c = read_results(o.path);
   if (o.curves) {
@@ -218,18 +220,26 @@ int spectra_command(const std::string& path, std::optional<double> omega, std::o
   const ResultsContent c = read_results(path);
   std::map<std::pair<std::int64_t, double>, const RelaxResult*> sorted;
   for (const auto& r : c.relaxations) sorted[{r.slip, r.t}] = &r;
-  out << "slip,t,omega,psd\n";
+  std::ostringstream rows;  // printed whole: a bad --omega leaves no partial CSV
+  rows << "slip,t,omega,psd\n";
   char line[160];
   for (const auto& [key, r] : sorted) {
     const Spectrum s = correlation_spectrum(r->C, static_cast<double>(r->every) * c.dt);
     auto row = [&](double w, double psd) {
       std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%.10g\n", static_cast<long long>(r->slip), r->t, w, psd);
-      out << line;
+      rows << line;
     };
-    if (omega) row(*omega, psd_at(s, *omega));
-    else
+    if (omega) {
+      try {
+        row(*omega, psd_at(s, *omega));
+      } catch (const InputError& e) {
+        throw InputError(std::string("--omega: ") + e.what());
+      }
+    } else {
       for (std::size_t k = 0; k < s.omega.size(); ++k) row(s.omega[k], s.psd[k]);
+    }
   }
+  out << rows.str();
   return 0;
 }
 

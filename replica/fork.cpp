@@ -8,16 +8,14 @@
 
 namespace slipfork {
 
-ForkPoint fork_at(const TrajectoryFile& file, double t) {
-  return fork_at_step(file, whole_steps(t, file.header().config.run.dt, "--at"));
-}
+namespace {
 
-ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step) {
+ForkPoint fork_named(const TrajectoryFile& file, std::int64_t step, const std::string& what) {
   const Config& config = file.header().config;
   const auto steps = file.snapshot_steps();
   if (steps.empty() || step < steps.front() || step > steps.back()) {
     std::ostringstream msg;
-    msg << "--at " << static_cast<double>(step) * config.run.dt << " is outside the trajectory (t = "
+    msg << what << " " << static_cast<double>(step) * config.run.dt << " is outside the trajectory (t = "
         << (steps.empty() ? 0.0 : static_cast<double>(steps.front()) * config.run.dt) << " .. "
         << (steps.empty() ? 0.0 : static_cast<double>(steps.back()) * config.run.dt) << ")";
     throw InputError(msg.str());
@@ -36,5 +34,13 @@ ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step) {
   fork.sigma = engine.shear_stress();
   return fork;
 }
+
+}  // namespace
+
+ForkPoint fork_at(const TrajectoryFile& file, double t, const std::string& what) {
+  return fork_named(file, whole_steps(t, file.header().config.run.dt, what), what);
+}
+
+ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step) { return fork_named(file, step, "the fork time"); }
 
 }  // namespace slipfork

@@ -2,6 +2,7 @@
 // snapshot or by replaying the driven dynamics from the snapshot before it.
 #pragma once
 #include <cstdint>
+#include <string>
 
 #include "engine/config.hpp"
 #include "engine/state.hpp"
@@ -21,8 +22,9 @@ struct ForkPoint {
 };
 
 // Fork at time t, which must be a whole number of steps between 0 and the
-// trajectory's last snapshot; InputError otherwise.
-ForkPoint fork_at(const TrajectoryFile& file, double t);
+// trajectory's last snapshot; InputError naming `what` (the caller's flag or
+// key) otherwise.
+ForkPoint fork_at(const TrajectoryFile& file, double t, const std::string& what = "the fork time");
 ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step);
 
 }  // namespace slipfork

@@ -9,21 +9,6 @@
 
 namespace slipfork {
 
-PulseKind parse_kind(const std::string& name) {
-  if (name == "P+") return PulseKind::PressurePlus;
-  if (name == "P-") return PulseKind::PressureMinus;
-  if (name == "sigma+") return PulseKind::ShearPlus;
-  if (name == "sigma-") return PulseKind::ShearMinus;
-  throw InputError("--kind '" + name + "': expected P+, P-, sigma+ or sigma-");
-}
-
-PulseShape parse_shape(const std::string& name) {
-  if (name == "train") return PulseShape::Train;
-  if (name == "single") return PulseShape::Single;
-  if (name == "sine") return PulseShape::Sine;
-  throw InputError("--shape '" + name + "': expected train, single or sine");
-}
-
 std::string kind_name(PulseKind kind) {
   switch (kind) {
     case PulseKind::PressurePlus: return "P+";
@@ -44,12 +29,6 @@ std::string shape_name(PulseShape shape) {
 }
 
 std::string plates_name(PulsePlates plates) { return plates == PulsePlates::Both ? "both" : "top"; }
-
-PulsePlates parse_plates(const std::string& name, const std::string& what) {
-  if (name == "both") return PulsePlates::Both;
-  if (name == "top") return PulsePlates::Top;
-  throw InputError(what + " '" + name + "': expected both or top");
-}
 
 bool is_pressure(PulseKind kind) { return kind == PulseKind::PressurePlus || kind == PulseKind::PressureMinus; }
 

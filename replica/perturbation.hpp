@@ -13,11 +13,7 @@ enum class PulseShape { Train, Single, Sine };
 // A fixed bottom plate takes none, whatever this says.
 enum class PulsePlates { Both, Top };
 
-PulseKind parse_kind(const std::string& name);    // P+, P-, sigma+, sigma-; throws InputError
-PulseShape parse_shape(const std::string& name);  // train, single, sine; throws InputError
-std::string plates_name(PulsePlates plates);      // both, top
-// "both" or "top"; InputError naming `what` (the key or flag) otherwise.
-PulsePlates parse_plates(const std::string& name, const std::string& what);
+std::string plates_name(PulsePlates plates);  // both, top
 std::string kind_name(PulseKind kind);
 std::string shape_name(PulseShape shape);
 bool is_pressure(PulseKind kind);

@@ -57,7 +57,7 @@ std::map<int, LayerMean> layer_profile(const Engine& engine) {
 
 ReplicaEnd run_replica(const ForkPoint& fork, std::int64_t k, double tau, const Perturbation* perturbation) {
   Engine engine = replica_engine(fork, k);
-  const std::int64_t steps = whole_steps(tau, engine.dt(), "--tau");
+  const std::int64_t steps = whole_steps(tau, engine.dt(), "the replica's tau");
   if (perturbation && perturbation->alpha != 0.0) install_pulse(engine, fork, *perturbation);
   engine.run_steps(steps);
   ReplicaEnd end{{}, engine.plate().X, engine.plate().Z, steps, {}, {}};
@@ -91,8 +91,8 @@ int batch_size(std::size_t pending) {
 namespace {
 
 void check_perturbation(const Perturbation& p) {
-  if (!(p.omega > 0)) throw InputError("--omega must be > 0");
-  if (!(p.alpha >= 0)) throw InputError("--alpha must be >= 0");
+  if (!(p.omega > 0)) throw InputError("a replica's omega must be > 0");
+  if (!(p.alpha >= 0)) throw InputError("a replica's alpha must be >= 0");
 }
 
 Response response_of(const ForkPoint& fork, const Perturbation& p, std::int64_t k, const ReplicaEnd& perturbed,
@@ -111,7 +111,7 @@ Response response_of(const ForkPoint& fork, const Perturbation& p, std::int64_t 
 std::vector<ReplicaEnd> run_batch(const ForkPoint& fork, std::int64_t k, double tau,
                                   const std::vector<const Perturbation*>& pulses) {
   const Engine prototype = replica_engine(fork, k);
-  const std::int64_t steps = whole_steps(tau, prototype.dt(), "--tau");
+  const std::int64_t steps = whole_steps(tau, prototype.dt(), "the replica's tau");
   BatchedEngine batch(prototype, static_cast<int>(pulses.size()));
   for (std::size_t l = 0; l < pulses.size(); ++l)
     if (pulses[l])
@@ -184,12 +184,6 @@ Response respond(const ForkPoint& fork, const Perturbation& p, ReferenceCache& c
   return response_of(fork, p, k, perturbed, cache.get(fork, k, p.tau));
 }
 
-ReplicaMode parse_replica_mode(const std::string& name, const std::string& what) {
-  if (name == "batched") return ReplicaMode::Batched;
-  if (name == "solo") return ReplicaMode::Solo;
-  throw InputError(what + " '" + name + "': expected batched or solo");
-}
-
 std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& ps, ReferenceCache& cache,
                                   ReplicaMode mode) {
   for (const auto& p : ps) check_perturbation(p);
@@ -206,9 +200,9 @@ std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Pertu
 }
 
 Relaxation relax(const ForkPoint& fork, double window, std::int64_t every) {
-  if (every < 1) throw InputError("--every must be >= 1 step");
+  if (every < 1) throw InputError("a relaxation's sampling interval must be >= 1 step");
   Engine engine = replica_engine(fork, 1);
-  const std::int64_t steps = whole_steps(window, engine.dt(), "--window");
+  const std::int64_t steps = whole_steps(window, engine.dt(), "the relaxation window");
   const Particles& g = engine.particles();
   VelocityCorrelation correlation;
   correlation.set_origin(g.vx.data(), g.vy.data(), g.vz.data(), g.n_grains);

@@ -69,7 +69,6 @@ Response respond(const ForkPoint& fork, const Perturbation& perturbation, Refere
 // share a step divisor k as lanes of one BatchedEngine. Both give the same
 // bits; solo stays for comparison.
 enum class ReplicaMode { Batched, Solo };
-ReplicaMode parse_replica_mode(const std::string& name, const std::string& what);  // batched|solo
 // The response to each perturbation, in order, as respond() gives it one by
 // one. Batched: the reference (unless cached) and the perturbed replicas of
 // one k run as lanes of batches of batch_size(), the rest alone; when a

@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "jobs/choices.hpp"
 #include "analysis/advance_time.hpp"
 #include "engine/config.hpp"
 
@@ -191,13 +192,14 @@ TEST_CASE("advance time edge cases: empty, mismatched sizes, NaN", "[advance]") 
 }
 
 TEST_CASE("rule names round-trip and a bad --rule is an input error", "[advance]") {
-  CHECK(parse_rule("first") == AdvanceRule::First);
-  CHECK(parse_rule("stay") == AdvanceRule::Stay);
+  CHECK(parse_rule("first", "--rule") == AdvanceRule::First);
+  CHECK(parse_rule("stay", "--rule") == AdvanceRule::Stay);
   CHECK(rule_name(AdvanceRule::First) == "first");
   CHECK(rule_name(AdvanceRule::Stay) == "stay");
-  CHECK_THROWS_AS(parse_rule("First"), InputError);  // case matters: the CLI spells them in lower case
-  CHECK_THROWS_WITH(parse_rule("last"), Catch::Contains("--rule") && Catch::Contains("first") &&
-                                            Catch::Contains("stay"));
+  CHECK_THROWS_AS(parse_rule("First", "--rule"), InputError);  // case matters: the CLI spells them in lower case
+  CHECK_THROWS_WITH(parse_rule("last", "--rule"), Catch::Contains("--rule 'last'") && Catch::Contains("first") &&
+                                                      Catch::Contains("stay"));
+  CHECK_THROWS_WITH(parse_rule("last", "reduce.rule"), Catch::Contains("reduce.rule"));
 }
 
 TEST_CASE("rule stay gives a lower bound when the crossing lies before the window", "[advance]") {

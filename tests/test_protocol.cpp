@@ -277,6 +277,12 @@ Outputs run_protocol(const JobSpec& job, int np, const std::string& name) {
   o.profiles = out("table --profiles results.h5");
   o.spectra = out("spectra results.h5");
   o.spectra_at = out("spectra --omega 3.0 results.h5");
+  {  // a frequency above the spectra's range: exit 2 naming the flag, and no partial CSV
+    const Outcome bad = slipfork_in(dir, "spectra --omega 1e6 results.h5");
+    CHECK(bad.code == 2);
+    CHECK(bad.err.find("--omega: omega = 1000000 is outside the spectrum's range") != std::string::npos);
+    CHECK(bad.out.empty());
+  }
   o.resonance = out("resonance results.h5");
   o.resonance_curve = out("resonance --curve results.h5");
   o.status = out("status results.h5");

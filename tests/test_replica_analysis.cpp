@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include "jobs/choices.hpp"
 #include "analysis/correlation.hpp"
 #include "analysis/layers.hpp"
 #include "engine/snapshot.hpp"
@@ -151,11 +152,13 @@ TEST_CASE("the waveforms are (1 - cos omega s) / 2, its first period, and sin om
       CHECK(std::fabs(waveform(PulseShape::Train, omega, tau)) <= 4e-16 * (omega * tau + 2));
     }
   // kinds and shapes by name, both ways
-  for (const PulseKind kind : kKinds) CHECK(parse_kind(kind_name(kind)) == kind);
+  for (const PulseKind kind : kKinds) CHECK(parse_kind(kind_name(kind), "--kind") == kind);
   for (const PulseShape shape : {PulseShape::Train, PulseShape::Single, PulseShape::Sine})
-    CHECK(parse_shape(shape_name(shape)) == shape);
-  CHECK_THROWS_AS(parse_kind("P"), InputError);
-  CHECK_THROWS_AS(parse_shape("square"), InputError);
+    CHECK(parse_shape(shape_name(shape), "--shape") == shape);
+  for (const PulsePlates plates : {PulsePlates::Both, PulsePlates::Top})
+    CHECK(parse_plates(plates_name(plates), "--plates") == plates);
+  CHECK_THROWS_WITH(parse_kind("P", "pulses.kinds"), Catch::Contains("pulses.kinds 'P'") && Catch::Contains("sigma-"));
+  CHECK_THROWS_WITH(parse_shape("square", "--shape"), Catch::Contains("--shape 'square': expected train, single or sine"));
 }
 
 TEST_CASE("a single-pulse replica is the train replica with the forcing removed after one period", "[replica]") {

@@ -156,7 +156,7 @@ TEST_CASE("psd_at interpolates linearly and refuses frequencies off the grid", "
   CHECK(psd_at(s, 2.0) == 2.0);
   CHECK_THROWS_AS(psd_at(s, -0.1), InputError);
   CHECK_THROWS_AS(psd_at(s, std::numeric_limits<double>::quiet_NaN()), InputError);
-  CHECK_THROWS_WITH(psd_at(s, 2.5), Catch::Contains("--omega") && Catch::Contains("[0, 2]"));
+  CHECK_THROWS_WITH(psd_at(s, 2.5), Catch::Contains("omega = 2.5") && Catch::Contains("[0, 2]"));
   CHECK_THROWS_AS(psd_at(Spectrum{}, 0.0), std::invalid_argument);
   SECTION("on a computed spectrum it returns the grid values at grid points") {
     const auto c = correlation_spectrum(cosines(50, 0.1, {1.0}, {3.0}, 0.3), 0.1, 4);
