@@ -59,7 +59,7 @@ struct AdvanceTime {
 AdvanceTime advance_time(const std::vector<double>& fork_times, const std::vector<double>& responses,
                          double t_s, double threshold, AdvanceRule rule = AdvanceRule::Stay);
 
-// One step of the bisection of forks.refine (README, job keys): given the fork
+// One step of the bisection of forks.refine (docs/jobs.md): given the fork
 // steps of one response curve (ascending, all at or before t_s), their
 // responses and the threshold, the fork step to add next, or none. None when
 // the rule gives no dt_a (no crossing, a lower bound, a non-finite response)

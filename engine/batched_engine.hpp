@@ -3,8 +3,8 @@
 // reads its lanes contiguously and the contact law runs as vertical SIMD
 // over lanes, with no gathers across them. A particle's fields lie side by
 // side (one block of lines per particle), and so do a near pair's springs
-// and constants: a row streams two blocks, a partner is one block (measured:
-// batched_vs_solo 3.2, against 2.9 with one array per field). One neighbour
+// and constants: a row streams two blocks, a partner is one block, which
+// costs less than one array per field (docs/benchmarks.md). One neighbour
 // list serves every lane; positions, plate, forcing and contact history are
 // per lane.
 //

@@ -160,7 +160,7 @@ void apply_table(Config& config, const toml::table& table, const std::string& pr
       continue;
     }
     const KeyEntry* entry = find_entry(name);
-    if (!entry) throw InputError(origin + ": unknown key '" + name + "' (see README, Configuration)");
+    if (!entry) throw InputError(origin + ": unknown key '" + name + "' (see docs/configuration.md)");
     assign(config, *entry, node, origin);
   }
 }
@@ -209,7 +209,7 @@ Config load_config(const std::string& toml_path, const std::vector<std::string>&
       throw InputError("--set '" + item + "': expected KEY=VALUE");
     const std::string key = item.substr(0, eq);
     const KeyEntry* entry = find_entry(key);
-    if (!entry) throw InputError("--set: unknown key '" + key + "' (see README, Configuration)");
+    if (!entry) throw InputError("--set: unknown key '" + key + "' (see docs/configuration.md)");
     std::string value = item.substr(eq + 1);
     // a string key takes its value bare too: --set plates.bottom=loaded
     if (std::holds_alternative<ChoiceRef>(entry->ref) && value.find('"') == std::string::npos) value = '"' + value + '"';

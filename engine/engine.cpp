@@ -102,10 +102,10 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
   dt_ = config.run.dt;
   skin_ = config.neighbour.skin;
   // Half the margin is the displacement that forces a refresh: small enough
-  // that about half the listed pairs are near (2800 near, 2000 touching of
-  // 5427 listed in the paper's scene: bench_engine's near_pairs), large
-  // enough that a refresh (a pass over the whole list) is rare (every ~90
-  // steps there). Measured best among 0.03 to 0.25 of the skin.
+  // that only part of the listed pairs are near, large enough that a refresh
+  // (a pass over the whole list) is rare; kNearMarginPerSkin is the fastest
+  // such margin measured (bench_engine's near_pairs and near_refreshes:
+  // docs/benchmarks.md).
   near_margin_ = kNearMarginPerSkin * skin_;
   near_limit_ = 0.25 * near_margin_ * near_margin_;
   kd_ = config.drive.kd;

@@ -4,7 +4,7 @@
 // small traj.h5 (temporary file, fsync, rename) after hard-linking the
 // previous one into traj.h5.seg/step_NNNNNNNNNNNN.h5, so a write costs the
 // same however long the trajectory is, and a kill at any moment leaves the
-// last complete version readable (README, "The trajectory file").
+// last complete version readable (docs/files.md).
 #pragma once
 #include <cstdint>
 #include <string>

@@ -1,6 +1,8 @@
-// The slipfork subcommands. Each returns the process exit code: 0 done,
-// 2 bad input (InputError), 3 the simulation became unphysical, 4 a write
-// the file system refused (IoError).
+// The trajectory and replica subcommands (run, slips, info, series, fork,
+// relax, export, profile; sweep is in jobs/sweep.hpp, table, status,
+// resonance and spectra in jobs/reduce.hpp) and the exit codes. Each returns
+// the process exit code: 0 done, 2 bad input (InputError), 3 the simulation
+// became unphysical, 4 a write the file system refused (IoError).
 #pragma once
 #include <cstdint>
 #include <optional>

@@ -127,7 +127,7 @@ class Reader {
   }
   void only(const toml::table& t, const std::string& sec, const std::set<std::string>& allowed) const {
     for (const auto& [k, v] : t)
-      if (!allowed.count(std::string(k.str()))) fail(sec + "." + std::string(k.str()), "is unknown (see README, Sweep jobs)");
+      if (!allowed.count(std::string(k.str()))) fail(sec + "." + std::string(k.str()), "is unknown (see docs/jobs.md)");
   }
   const std::string& origin() const { return origin_; }
 
@@ -155,7 +155,7 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   for (const auto& [k, v] : root) {
     const std::string name(k.str());
     if (!std::set<std::string>{"trajectory", "scene", "slips", "forks", "pulses", "relax", "reduce", "output"}.count(name))
-      throw InputError(origin + ": unknown section [" + name + "] (see README, Sweep jobs)");
+      throw InputError(origin + ": unknown section [" + name + "] (see docs/jobs.md)");
   }
   SweepJob job;
   job.origin = origin;

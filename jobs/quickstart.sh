@@ -21,11 +21,11 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_
 
 case "${1:-}" in
   run)
-    # The built-in demo sweep on every core: drives scene `paper` through its
-    # first two small slips, forks P+ replicas at 12 frequencies before each
-    # and prints the advance-time table, then the resonance and the figure of
-    # dt_a against omega. It continues demo_traj.h5 / demo_results.h5 if an
-    # earlier run left them.
+    # The built-in demo sweep on every core: drives scene `paper` to its first
+    # slip of 0.05 to 0.2 d, forks P+ replicas at 12 frequencies before it and
+    # prints the advance-time table, then the resonance and the figure of dt_a
+    # against omega. It continues demo_traj.h5 / demo_results.h5 if an earlier
+    # run left them.
     mpirun --oversubscribe -np "$(nproc)" build/slipfork sweep
     echo
     echo "# the resonance: slipfork resonance demo_results.h5"

@@ -399,7 +399,7 @@ void write_results(const std::string& path, bool exists, const std::string& job_
   // Each write makes a new small file with the rows of this write (and the
   // slips, failed tasks and job, replaced), after hard-linking the previous
   // one into PATH.seg/ as the segment of its write index: nothing written
-  // before is copied, and the rename of the new file commits (README).
+  // before is copied, and the rename of the new file commits (docs/files.md).
   std::int64_t index = 0;
   std::string base;
   std::uint64_t id = 0;

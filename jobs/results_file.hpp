@@ -17,7 +17,7 @@ constexpr const char* kResultsFormat = "slipfork-results";
 // each slip and the normalisation of each response; version 1 files are read
 // (without them) and upgraded in place when a sweep continues them.
 // Version 3: each write is a new small file, the older ones segments in
-// PATH.seg/ (README, "Sweep jobs"); versions 1 and 2 are read, and continued
+// PATH.seg/ (docs/files.md); versions 1 and 2 are read, and continued
 // with the old file kept whole as the base segment.
 constexpr int kResultsFormatVersion = 3;
 

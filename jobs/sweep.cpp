@@ -646,8 +646,8 @@ void check_step_grid(const SweepJob& job, double dt) {
 
 // What the job will compute, printed before anything starts (a job of 1e8
 // frequencies should not start without a word): replicas per fork, forks per
-// slip, slips, replica steps, and the CPU time at the rate the README
-// measures (20000 steps/s of the 1000-grain scene on one core).
+// slip, slips, replica steps, and the CPU time at a fixed, conservative rate
+// of replica steps per second on one core (docs/benchmarks.md has the measured ones).
 void print_job_size(const SweepJob& job, const Config& scene) {
   const double dt = scene.run.dt, base = job.tau / dt;
   double perturbed_steps = 0;

@@ -11,8 +11,8 @@
 
 using namespace slipfork;
 
-TEST_CASE("every configuration key is documented in the README", "[config]") {
-  std::ifstream in(std::string(SLIPFORK_SOURCE_DIR) + "/README.md");
+TEST_CASE("every configuration key is documented in docs/configuration.md", "[config]") {
+  std::ifstream in(std::string(SLIPFORK_SOURCE_DIR) + "/docs/configuration.md");
   REQUIRE(in);
   std::stringstream text;
   text << in.rdbuf();

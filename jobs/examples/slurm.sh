@@ -15,8 +15,12 @@
 # fig2c_traj.h5 and the results file fig2c_results.h5 live) must be on a filesystem that every
 # node sees at the same path (NFS, Lustre, GPFS, BeeGFS): the workers read the fork snapshots
 # from fig2c_traj.h5. Rank 0 is the only writer of both files (it drives the trajectory,
-# detects the slips, hands out one fork time per task and records every result, each write by
-# copy and atomic rename); the other ranks only read the trajectory and run replicas.
+# detects the slips, hands out one fork time per task and records every result); the other
+# ranks only read the trajectory and run replicas. Each write hard-links the previous file into
+# FILE.seg/ as a segment (a copy where the filesystem has no hard links), writes the new main
+# file to FILE.tmp and renames it over FILE, the one commit point: a kill at any moment leaves
+# the last complete version (docs/files.md). Move or copy each .h5 together with its .h5.seg/
+# folder.
 #
 # Sizing: 90 tasks (3 slips x 30 fork times), each ~350,000 replica steps of the 1000-grain
 # scene (16 frequencies x 4 kinds, dt / k up to k = 10), about 18 s on one core; so up to 91
