@@ -131,8 +131,8 @@ Engine::Engine(const Config& config, SceneGeometry geometry)
     p_.z[i] = g.bottom_z[k];
     p_.radius[i] = g.plate_radius;
     p_.contact_inv_mass[i] = 0.0;  // fixed plate: infinite mass (loaded: below)
-    bottom_.Z += g.bottom_z[k] / nb;
   }
+  bottom_.Z = bottom_plate_height(g);
   if (config.plates.bottom == BottomPlateMode::Loaded) {
     bottom_.loaded = true;
     bottom_.mass = config.plates.sphere_mass * nb;

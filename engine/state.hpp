@@ -97,6 +97,14 @@ struct SceneGeometry {
   double top_mass = 0;
 };
 
+// The bottom plate's height: the mean of its spheres' z (a loaded plate's Z
+// at construction, a fixed plate's for good).
+inline double bottom_plate_height(const SceneGeometry& g) {
+  double z = 0;
+  for (const double bz : g.bottom_z) z += bz / static_cast<double>(g.bottom_z.size());
+  return z;
+}
+
 // Everything the future depends on besides the geometry: what a snapshot holds.
 struct DynamicState {
   std::int64_t step = 0;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <random>
 
 #include "engine/engine.hpp"
@@ -312,16 +313,21 @@ Series TrajectoryFile::series() const {
   h5::QuietErrors quiet;
   const MainInfo info = main_info(file);
   Series all;
-  // rows without the bottom column: a fixed bottom, at the engine's height
-  double fixed_bottom = std::numeric_limits<double>::quiet_NaN();
-  try {
-    const SceneGeometry g = geometry();
-    fixed_bottom = 0;
-    for (const double z : g.bottom_z) fixed_bottom += z / static_cast<double>(g.bottom_z.size());
-  } catch (const DamagedSnapshot&) {
-    // the scene is damaged: the older rows' Z_bottom stays NaN
-  }
-  auto take = [&all, fixed_bottom](const Series& rows) {
+  // rows without the bottom column (files from before it): a fixed bottom at
+  // its plate's height, read from the scene only when such rows come
+  std::optional<double> fixed_bottom;
+  auto bottom_of_old_rows = [&]() {
+    if (!fixed_bottom) {
+      try {
+        fixed_bottom = bottom_plate_height(geometry());
+      } catch (const DamagedSnapshot&) {
+        fixed_bottom = std::numeric_limits<double>::quiet_NaN();  // the scene is damaged
+      }
+    }
+    return *fixed_bottom;
+  };
+  auto take = [&](const Series& rows) {
+    const double old_bottom = rows.Z_bottom.empty() ? bottom_of_old_rows() : 0.0;
     for (std::size_t k = 0; k < rows.size(); ++k) {
       if (!all.step.empty() && rows.step[k] <= all.step.back()) continue;
       all.step.push_back(rows.step[k]);
@@ -333,7 +339,7 @@ Series TrajectoryFile::series() const {
       all.sigma.push_back(rows.sigma[k]);
       all.W.push_back(rows.W[k]);
       all.kinetic_energy.push_back(rows.kinetic_energy[k]);
-      all.Z_bottom.push_back(rows.Z_bottom.empty() ? fixed_bottom : rows.Z_bottom[k]);
+      all.Z_bottom.push_back(rows.Z_bottom.empty() ? old_bottom : rows.Z_bottom[k]);
     }
   };
   for (const auto seg : committed_segments(path_, info)) {

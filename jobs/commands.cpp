@@ -308,9 +308,8 @@ int profile_command(const ProfileOptions& o, std::ostream& out) {
   const ForkPoint fork = fork_at(TrajectoryFile(o.path), o.at, "--at");
   print_fork(fork);
   const Engine engine = replica_engine(fork, 1);
-  const Particles& g = engine.particles();
-  std::vector<double> heights(static_cast<std::size_t>(g.n_grains));
-  for (int i = 0; i < g.n_grains; ++i) heights[static_cast<std::size_t>(i)] = g.z[i] - engine.bottom_height();
+  std::vector<double> heights, x_unwrapped;
+  grain_columns(engine, heights, x_unwrapped);
   const double width = engine.width();
   constexpr std::size_t max_bins = 10'000'000;
   if (width / o.bin > static_cast<double>(max_bins)) {

@@ -33,9 +33,6 @@ void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& pe
                            perturbation.plates == PulsePlates::Both);
 }
 
-namespace {
-
-// Heights above the bottom plate and x unwrapped across the periodic boundary, per grain.
 void grain_columns(const Engine& engine, std::vector<double>& heights, std::vector<double>& x_unwrapped) {
   const Particles& g = engine.particles();
   const double lx = engine.config().box.lx;
@@ -46,8 +43,6 @@ void grain_columns(const Engine& engine, std::vector<double>& heights, std::vect
     x_unwrapped[i] = g.x[i] + lx * g.image_x[i];
   }
 }
-
-}  // namespace
 
 std::map<int, LayerMean> layer_profile(const Engine& engine) {
   std::vector<double> heights, x_unwrapped;

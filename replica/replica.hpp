@@ -24,6 +24,8 @@ Engine::PlateForcing pulse_forcing(const ForkPoint& fork, const Perturbation& pe
                                    double dt);
 // Installs the perturbation's forcing on a replica engine, from its current step.
 void install_pulse(Engine& engine, const ForkPoint& fork, const Perturbation& perturbation);
+// Heights above the bottom plate and x unwrapped across the periodic boundary, per grain.
+void grain_columns(const Engine& engine, std::vector<double>& heights, std::vector<double>& x_unwrapped);
 // The layer profile of an engine's grains: heights above the bottom plate,
 // x unwrapped across the periodic boundary.
 std::map<int, LayerMean> layer_profile(const Engine& engine);

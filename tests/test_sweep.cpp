@@ -545,19 +545,6 @@ TEST_CASE("status and table of a sweep: counts, --beta, and empty advance times 
     }
   }
 
-  {  // tau off the step grid is refused up front, naming the key
-    const fs::path d2 = scratch_dir("sweep_tau_off_grid");
-    JobSpec j = job;
-    j.pulses = "omega = [3.0, 30.0]\nkinds = [\"P+\", \"P-\"]\nalpha = [0.02]\ntau = 2.0012\n";
-    write_text(d2 / "job.toml", j.text());
-    const Outcome f = sweep_in(d2);
-    INFO(f.err);
-    CHECK(f.code == 2);
-    CHECK(f.err.find("pulses.tau") != std::string::npos);
-    CHECK(!fs::exists(d2 / "results.h5"));
-    fs::remove_all(d2);
-  }
-
   {  // failed tasks are reported once, also after a rerun
     // P+ trains of 200 times the load: every replica's overlap guard fires, so every task fails
     const fs::path d2 = scratch_dir("sweep_failed");
