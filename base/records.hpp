@@ -25,36 +25,41 @@ struct ReplicaParameters {
   std::int64_t k = 1;  // step divisor: the replica runs at dt / k
 };
 
+// Every key below starts with the trajectory: the index of a campaign's
+// trajectory (variant x seed) in the job's order, 0 for a job of one.
+
 // One response curve over fork times: the rows of one line of a table.
 struct CurveKey {
-  std::int64_t slip;
+  std::int64_t trajectory, slip;
   PulseKind kind;
   PulseShape shape;
   double alpha, omega;
   auto operator<=>(const CurveKey&) const = default;
 };
-inline CurveKey curve_of(std::int64_t slip, const ReplicaParameters& p) { return {slip, p.kind, p.shape, p.alpha, p.omega}; }
+inline CurveKey curve_of(std::int64_t trajectory, std::int64_t slip, const ReplicaParameters& p) {
+  return {trajectory, slip, p.kind, p.shape, p.alpha, p.omega};
+}
 
 // The curves of one resonance estimate: a curve without its omega.
 struct GroupKey {
-  std::int64_t slip;
+  std::int64_t trajectory, slip;
   PulseKind kind;
   PulseShape shape;
   double alpha;
   auto operator<=>(const GroupKey&) const = default;
 };
-inline GroupKey group_of(const CurveKey& c) { return {c.slip, c.kind, c.shape, c.alpha}; }
+inline GroupKey group_of(const CurveKey& c) { return {c.trajectory, c.slip, c.kind, c.shape, c.alpha}; }
 
 // One replica of a fork: what a resumed job finds done.
 struct ReplicaKey {
-  std::int64_t slip, fork_step;
+  std::int64_t trajectory, slip, fork_step;
   PulseKind kind;
   PulseShape shape;
   double alpha, omega, tau;
   auto operator<=>(const ReplicaKey&) const = default;
 };
-inline ReplicaKey replica_key(std::int64_t slip, std::int64_t fork_step, const ReplicaParameters& p) {
-  return {slip, fork_step, p.kind, p.shape, p.alpha, p.omega, p.tau};
+inline ReplicaKey replica_key(std::int64_t trajectory, std::int64_t slip, std::int64_t fork_step, const ReplicaParameters& p) {
+  return {trajectory, slip, fork_step, p.kind, p.shape, p.alpha, p.omega, p.tau};
 }
 
 // Delta x of one layer of grains z d above the bottom plate.
@@ -63,14 +68,23 @@ struct LayerDifference {
   double dx;
 };
 
+// One trajectory of a job: a campaign's variant x seed, or a job's only one.
+struct TrajectoryRecord {
+  std::string variant;    // [[variants]] name; empty without variants
+  std::int64_t seed = 0;  // the scene's seed
+  std::string file;       // the trajectory file
+  double dt = 0;          // its time step
+};
+
 struct SlipRecord {
+  std::int64_t trajectory = 0;
   std::int64_t index = 0;  // position in the trajectory's slip catalogue
   double t_start = 0, t_end = 0, size = 0;
   double window_start = NAN;  // start of the fork window (forks.from); NaN for explicit offsets
 };
 
 struct ReplicaResult {
-  std::int64_t slip = 0, fork_step = 0;
+  std::int64_t trajectory = 0, slip = 0, fork_step = 0;
   double t = 0;  // fork time
   ReplicaParameters pulse;
   double dx_top = 0, dz_top = 0, response = 0;
@@ -81,7 +95,7 @@ struct ReplicaResult {
 
 // One relaxation replica: C(t, t + s) at the lags s.
 struct RelaxResult {
-  std::int64_t slip = 0, fork_step = 0;
+  std::int64_t trajectory = 0, slip = 0, fork_step = 0;
   double t = 0;  // fork time
   double window = 0;
   std::int64_t every = 0;  // steps between lags
@@ -89,8 +103,8 @@ struct RelaxResult {
   std::string computed_by;  // as ReplicaResult
 };
 
-inline CurveKey curve_of(const ReplicaResult& r) { return curve_of(r.slip, r.pulse); }
-inline ReplicaKey replica_key(const ReplicaResult& r) { return replica_key(r.slip, r.fork_step, r.pulse); }
+inline CurveKey curve_of(const ReplicaResult& r) { return curve_of(r.trajectory, r.slip, r.pulse); }
+inline ReplicaKey replica_key(const ReplicaResult& r) { return replica_key(r.trajectory, r.slip, r.fork_step, r.pulse); }
 
 // The one description of a replica's parameters, in the results file's
 // column order. visit(name, field) gets std::int64_t, double, PulseKind and
@@ -109,6 +123,7 @@ void for_each_parameter(Parameters& p, Visit&& visit) {
 // file's order: its reader and writer and the MPI wire format walk it.
 template <class Row, class Visit>
 void for_each_column(Row& r, Visit&& visit) {
+  visit("trajectory", r.trajectory);
   visit("slip", r.slip);
   visit("fork_step", r.fork_step);
   visit("t", r.t);
@@ -121,6 +136,7 @@ void for_each_column(Row& r, Visit&& visit) {
 // The scalar columns of a relaxation replica, in the same way.
 template <class Row, class Visit>
 void for_each_relax_column(Row& r, Visit&& visit) {
+  visit("trajectory", r.trajectory);
   visit("slip", r.slip);
   visit("fork_step", r.fork_step);
   visit("t", r.t);
@@ -129,7 +145,7 @@ void for_each_relax_column(Row& r, Visit&& visit) {
 }
 
 struct FailedTask {
-  std::int64_t slip = 0, fork_step = 0;
+  std::int64_t trajectory = 0, slip = 0, fork_step = 0;
   std::string message;  // any text, newlines included
 };
 

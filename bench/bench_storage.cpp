@@ -138,7 +138,7 @@ int main(int argc, char** argv) {
 
   // --- the results file: one write per finished task of 16 replicas
   const std::string res = dir + "/res/results.h5";
-  const std::vector<SlipRecord> slips{{0, 10.0, 11.0, 0.1, NAN}, {1, 30.0, 31.0, 0.2, NAN}};
+  const std::vector<SlipRecord> slips{{0, 0, 10.0, 11.0, 0.1, NAN}, {0, 1, 30.0, 31.0, 0.2, NAN}};
   auto task_rows = [](std::size_t task) {
     std::vector<ReplicaResult> out(16);
     for (std::size_t k = 0; k < out.size(); ++k) {
@@ -155,7 +155,7 @@ int main(int argc, char** argv) {
   };
   auto write = [&](const std::string& path, std::size_t task) {
     const auto new_rows = task_rows(task);
-    return timed([&] { write_results(path, task > 1, "[job]\n", "job.toml", 0.005, slips, new_rows, {}, {}); });
+    return timed([&] { write_results(path, task > 1, "[job]\n", "job.toml", {{"", 1, "traj.h5", 0.005}}, slips, new_rows, {}, {}); });
   };
   sequential.clear();
   for (std::size_t task = 1; task <= n; ++task) {

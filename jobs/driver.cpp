@@ -17,10 +17,11 @@
 namespace slipfork {
 namespace {
 
-void print_stability(const Config& config) {
+void print_stability(const Config& config, bool quiet = false) {
   const auto s = stability(config);
-  std::fprintf(stderr, "dt = %g: contact time t_c = %.4g = %.1f dt; explicit stability limit dt < %.4g\n",
-               config.run.dt, s.contact_time, s.contact_time / config.run.dt, s.dt_limit);
+  if (!quiet)
+    std::fprintf(stderr, "dt = %g: contact time t_c = %.4g = %.1f dt; explicit stability limit dt < %.4g\n",
+                 config.run.dt, s.contact_time, s.contact_time / config.run.dt, s.dt_limit);
   if (config.run.dt >= s.dt_limit) {
     std::ostringstream msg;
     msg << "key 'run.dt' = " << config.run.dt << " is above the explicit stability limit " << s.dt_limit
@@ -29,7 +30,7 @@ void print_stability(const Config& config) {
   }
   // bench/run_stress.sh: a packing is stiffer than one pair; from 0.6 of the
   // pair limit the preparation stops settling and driven runs heat up
-  if (config.run.dt > 0.5 * s.dt_limit)
+  if (!quiet && config.run.dt > 0.5 * s.dt_limit)
     std::fprintf(stderr, "warning: run.dt = %g is above half the stability limit (%.4g): a packing misbehaves from "
                          "about 0.6 of it; expected dt <= %.4g\n",
                  config.run.dt, s.dt_limit, 0.5 * s.dt_limit);
@@ -41,7 +42,30 @@ std::string join(const std::vector<std::string>& items) {
   return out;
 }
 
+// The header of an existing file, when made with the configuration asked for.
+const TrajectoryHeader& checked_header(const TrajectoryFile& file, const std::string& path, const std::optional<Config>& asked) {
+  const TrajectoryHeader& header = file.header();
+  if (asked) {
+    const auto differ = differing_keys(*asked, header.config);
+    if (!differ.empty())
+      throw InputError(path + " exists and was made with another configuration (keys " + join(differ) +
+                       "); resume it with the same configuration, or write to a new file");
+  }
+  return header;
+}
+
 }  // namespace
+
+std::optional<TrajectoryProgress> trajectory_progress(const std::string& path, const std::optional<Config>& asked) {
+  std::error_code ignored;
+  if (!std::filesystem::exists(path, ignored)) return std::nullopt;
+  const TrajectoryFile file(path);
+  const TrajectoryHeader& header = checked_header(file, path, asked);
+  TrajectoryProgress out{header.config, 0, file.series(), header.snapshot_every};
+  out.step = file.latest_intact_snapshot(std::numeric_limits<std::int64_t>::max()).step;
+  out.history.keep_until(out.step);
+  return out;
+}
 
 TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options.path), lock_(options.path) {
   if (options.snapshot_every && !(*options.snapshot_every > 0)) throw InputError("--snapshot-every must be > 0");
@@ -53,15 +77,9 @@ TrajectoryDriver::TrajectoryDriver(const DriverOptions& options) : path_(options
                      "or resume " + path_ + " without --from-data");
   if (resumed_) {
     TrajectoryFile file(path_);
-    const TrajectoryHeader& header = file.header();
-    if (options.config) {
-      const auto differ = differing_keys(*options.config, header.config);
-      if (!differ.empty())
-        throw InputError(path_ + " exists and was made with another configuration (keys " + join(differ) +
-                         "); resume it with the same configuration, or write to a new file");
-    }
+    const TrajectoryHeader& header = checked_header(file, path_, options.config);
     config_ = header.config;
-    print_stability(config_);
+    print_stability(config_, options.quiet);
     engine_.emplace(config_, file.intact_geometry());
     engine_->restore(file.latest_intact_snapshot(std::numeric_limits<std::int64_t>::max()));
     history_ = file.series();

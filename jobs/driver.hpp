@@ -32,7 +32,20 @@ struct DriverOptions {
   // FNV-1a 64 over its bytes).
   std::string from_data{};
   std::set<std::string> given_keys{};
+  bool quiet = false;  // no word on stderr about the time step (a drive task resumed)
 };
+
+// Where a trajectory file stands, read without driving it: the
+// configuration it was made with (InputError naming the differing keys when
+// it is not `asked`), its newest intact snapshot's step, and its series up to
+// that step. None when the file does not exist.
+struct TrajectoryProgress {
+  Config config;
+  std::int64_t step = 0;
+  Series history;
+  std::int64_t snapshot_every = 0;  // steps, as the file was made
+};
+std::optional<TrajectoryProgress> trajectory_progress(const std::string& path, const std::optional<Config>& asked);
 
 struct SeriesSample {
   double t, V_x, X;

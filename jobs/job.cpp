@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -140,6 +141,77 @@ void require(bool ok, const Reader& r, const std::string& key, const std::string
   if (!ok) r.fail(key, what);
 }
 
+// Copies `from` into `into`, tables merged key by key.
+void merge_into(toml::table& into, const toml::table& from) {
+  for (const auto& [key, value] : from) {
+    toml::table* inner = into[key].as_table();
+    if (value.is_table() && inner) merge_into(*inner, *value.as_table());
+    else into.insert_or_assign(key, value);
+  }
+}
+
+// [ensemble] (seeds or count) and [[variants]] (name and scene keys) into
+// job.trajectories: every variant x every seed, variants outermost.
+void read_campaign(const Reader& r, const toml::table& root, const toml::table* scene, SweepJob& job) {
+  std::vector<std::optional<std::int64_t>> seeds{std::nullopt};
+  if (const toml::table* ensemble = r.section("ensemble", false)) {
+    r.only(*ensemble, "ensemble", {"seeds", "count"});
+    const bool listed = ensemble->get("seeds") != nullptr, counted = ensemble->get("count") != nullptr;
+    require(listed != counted, r, "ensemble.seeds", "or ensemble.count: give exactly one");
+    seeds.clear();
+    if (counted) {
+      const std::int64_t count = r.integer(*ensemble, "ensemble", "count", 0);
+      require(count >= 1, r, "ensemble.count", "must be >= 1");
+      for (std::int64_t s = 1; s <= count; ++s) seeds.emplace_back(s);
+    } else {
+      const toml::array* list = ensemble->get("seeds")->as_array();
+      require(list && !list->empty(), r, "ensemble.seeds", "must be a non-empty list of integers");
+      std::set<std::int64_t> seen;
+      for (const auto& item : *list) {
+        require(item.is_integer(), r, "ensemble.seeds", "must be a list of integers");
+        const std::int64_t seed = *item.value_exact<std::int64_t>();
+        require(seen.insert(seed).second, r, "ensemble.seeds", "has " + std::to_string(seed) + " twice");
+        seeds.emplace_back(seed);
+      }
+    }
+    job.campaign = true;
+  }
+  std::vector<std::pair<std::string, toml::table>> variants;
+  if (const toml::node* node = root.get("variants")) {
+    const toml::array* list = node->as_array();
+    require(list && list->is_array_of_tables() && !list->empty(), r, "variants",
+            "must be a list of tables [[variants]], each with a name and scene keys");
+    std::set<std::string> names;
+    for (const auto& item : *list) {
+      toml::table keys = *item.as_table();
+      const std::string name = r.string(keys, "variants", "name", std::nullopt);
+      require(!name.empty() && name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-") ==
+                                   std::string::npos,
+              r, "variants.name", "'" + name + "' must be letters, digits and '-' (it names the trajectory files)");
+      require(names.insert(name).second, r, "variants.name", "'" + name + "' is given twice");
+      keys.erase("name");
+      variants.emplace_back(name, std::move(keys));
+    }
+    job.campaign = true;
+  }
+  if (!job.campaign) {
+    job.trajectories.push_back({"", std::nullopt, job.trajectory, job.scene});
+    return;
+  }
+  if (variants.empty()) variants.emplace_back("", toml::table{});
+  for (const auto& [name, keys] : variants)
+    for (const auto& seed : seeds) {
+      toml::table merged = scene ? *scene : toml::table{};
+      merge_into(merged, keys);
+      if (seed) merged.insert_or_assign("seed", *seed);
+      std::ostringstream text;
+      text << merged;
+      const std::string where = r.origin() + (name.empty() ? " [scene]" : " [[variants]] '" + name + "'");
+      job.trajectories.push_back(
+          {name, seed, trajectory_file_name(job.trajectory, name, seed), parse_config_text(text.str(), where)});
+    }
+}
+
 }  // namespace
 
 SweepJob parse_job(const std::string& text, const std::string& origin) {
@@ -154,7 +226,9 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   const Reader r(root, origin);
   for (const auto& [k, v] : root) {
     const std::string name(k.str());
-    if (!std::set<std::string>{"trajectory", "scene", "slips", "forks", "pulses", "relax", "reduce", "output"}.count(name))
+    if (!std::set<std::string>{"trajectory", "scene", "ensemble", "variants", "slips", "forks", "pulses", "relax", "reduce",
+                               "output"}
+             .count(name))
       throw InputError(origin + ": unknown section [" + name + "] (see docs/jobs.md)");
   }
   SweepJob job;
@@ -176,11 +250,13 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
     require(*job.series_every >= 1, r, "trajectory.series_every", "must be >= 1");
   }
 
-  if (const toml::table* scene = r.section("scene", false)) {
+  const toml::table* scene_section = r.section("scene", false);
+  if (scene_section) {
     std::ostringstream text_of_scene;
-    text_of_scene << *scene;
+    text_of_scene << *scene_section;
     job.scene = parse_config_text(text_of_scene.str(), origin + " [scene]");
   }
+  read_campaign(r, root, scene_section, job);
 
   if (const toml::table* slips = r.section("slips", false)) {
     r.only(*slips, "slips", {"min_size", "max_size", "stop_size", "count", "times", "from"});
@@ -338,7 +414,8 @@ SweepJob parse_job(const std::string& text, const std::string& origin) {
   r.only(output, "output", {"file"});
   job.results = r.string(output, "output", "file", std::nullopt);
   require(!job.results.empty(), r, "output.file", "must not be empty");
-  require(job.results != job.trajectory, r, "output.file", "must differ from trajectory.file");
+  for (const auto& t : job.trajectories)
+    require(job.results != t.file, r, "output.file", "must differ from the trajectory file " + t.file);
   return job;
 }
 
@@ -350,6 +427,15 @@ SweepJob load_job(const std::string& path) {
   std::stringstream text;
   text << in.rdbuf();
   return parse_job(text.str(), path);
+}
+
+std::string trajectory_file_name(const std::string& file, const std::string& variant, std::optional<std::int64_t> seed) {
+  const std::size_t slash = file.find_last_of('/');
+  const std::size_t dot = file.find_last_of('.');
+  const std::size_t cut = dot == std::string::npos || (slash != std::string::npos && dot < slash) ? file.size() : dot;
+  std::string tag = variant.empty() ? "" : "_" + variant;
+  if (seed) tag += "_seed" + std::to_string(*seed);
+  return file.substr(0, cut) + tag + file.substr(cut);
 }
 
 SweepJob demo_job() { return parse_job(kDemoJob, "built-in demo"); }
@@ -400,9 +486,19 @@ std::vector<std::string> conflicting_keys(const SweepJob& stored, const SweepJob
   if (stored.trajectory != given.trajectory) out.push_back("trajectory.file");
   if (stored.tau != given.tau) out.push_back("pulses.tau");
   if (stored.plates != given.plates) out.push_back("pulses.plates");
-  if (stored.scene.has_value() != given.scene.has_value()) out.push_back("scene");
-  else if (stored.scene)
-    for (const auto& key : differing_keys(*stored.scene, *given.scene)) out.push_back("scene." + key);
+  // a campaign may grow by trajectories at the end of its list; the stored ones stay as they were
+  if (stored.campaign != given.campaign || stored.trajectories.size() > given.trajectories.size())
+    out.push_back("ensemble or variants (the stored trajectories must stay, in their order)");
+  std::set<std::string> scene_keys;
+  for (std::size_t k = 0; k < std::min(stored.trajectories.size(), given.trajectories.size()); ++k) {
+    const TrajectorySpec &a = stored.trajectories[k], &b = given.trajectories[k];
+    if (a.variant != b.variant) scene_keys.insert("variants.name");
+    if (a.seed != b.seed) scene_keys.insert("ensemble");
+    if (a.scene.has_value() != b.scene.has_value()) scene_keys.insert("scene");
+    else if (a.scene)
+      for (const auto& key : differing_keys(*a.scene, *b.scene)) scene_keys.insert("scene." + key);
+  }
+  out.insert(out.end(), scene_keys.begin(), scene_keys.end());
   return out;
 }
 

@@ -13,6 +13,17 @@
 
 namespace slipfork {
 
+// One trajectory a job drives: the whole job, or one variant x seed of a
+// campaign ([ensemble], [[variants]]).
+struct TrajectorySpec {
+  std::string variant;                // its [[variants]] name; empty without variants
+  std::optional<std::int64_t> seed;   // the ensemble's seed; none: the scene's own
+  std::string file;                   // trajectory_file_name(trajectory.file, variant, seed)
+  // [scene], then the variant's keys, then `seed`; none (a job of one
+  // trajectory without [scene]): the trajectory file's own, or the defaults
+  std::optional<Config> scene;
+};
+
 struct SweepJob {
   // Not a key: `slipfork sweep --replicas solo` runs every replica alone
   // (the same bits as batched; for comparison).
@@ -26,6 +37,10 @@ struct SweepJob {
   std::optional<std::int64_t> series_every;
   // [scene]: the keys of `slipfork run`; absent = the trajectory file's own (or the defaults)
   std::optional<Config> scene;
+  // [ensemble] and [[variants]]: every variant (in the job's order) x every
+  // seed; a job without them has one trajectory, trajectory.file with [scene]
+  std::vector<TrajectorySpec> trajectories;
+  bool campaign = false;  // [ensemble] or [[variants]] given
   // [slips]
   double min_size = 0;
   std::optional<double> max_size;   // select slips of at most this size
@@ -73,6 +88,11 @@ struct SweepJob {
 };
 
 SweepJob load_job(const std::string& path);  // throws InputError naming the file and key
+
+// A campaign trajectory's file: trajectory.file with `_VARIANT` and `_seedN`
+// inserted before its extension (runs/traj.h5, variant kn4, seed 2:
+// runs/traj_kn4_seed2.h5).
+std::string trajectory_file_name(const std::string& file, const std::string& variant, std::optional<std::int64_t> seed);
 SweepJob parse_job(const std::string& text, const std::string& origin);
 // The built-in demo: scene `paper`, its first two small slips, 12 frequencies, P+, alpha = 0.02.
 SweepJob demo_job();

@@ -15,6 +15,7 @@ namespace slipfork {
 
 // The scene a job runs: its [scene], else the trajectory file's own, else the defaults.
 Config job_scene(const SweepJob& job) {
+  if (!job.trajectories.empty() && job.trajectories.front().scene) return *job.trajectories.front().scene;
   if (job.scene) return *job.scene;
   std::error_code ignored;
   return std::filesystem::exists(job.trajectory, ignored) ? TrajectoryFile(job.trajectory).header().config
@@ -52,10 +53,12 @@ void print_job_size(const SweepJob& job, const Config& scene) {
   std::fprintf(stderr, "sweep: %zu replicas per fork (%zu frequencies x %zu kinds x %zu shapes x %zu alphas%s), %.4g replica steps per fork",
                replicas_per_fork(job), job.omegas.size(), job.kinds.size(), job.shapes.size(), job.alphas.size(),
                job.relax ? " + 1 relaxation" : "", per_fork);
+  if (job.campaign) std::fprintf(stderr, "; %zu trajectories (variants x seeds)", job.trajectories.size());
   if (forks && slips) {
-    const double steps = per_fork * static_cast<double>(*forks * *slips);
+    const double steps = per_fork * static_cast<double>(*forks * *slips * job.trajectories.size());
     const double cpu = steps * static_cast<double>(scene.grains.n) / 2.0e7;
-    std::fprintf(stderr, "; at most %zu forks per slip x %zu slips: %.4g replica steps, ~%s of CPU time\n", *forks, *slips, steps,
+    std::fprintf(stderr, "; at most %zu forks per slip x %zu slips%s: %.4g replica steps, ~%s of CPU time\n", *forks, *slips,
+                 job.campaign ? " per trajectory" : "", steps,
                  format_duration(cpu).c_str());
   } else {
     std::fprintf(stderr, "; %s forks per slip, %s slips (known once the trajectory is driven)\n",

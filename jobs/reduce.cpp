@@ -1,6 +1,9 @@
 #include "jobs/reduce.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <functional>
+#include <iterator>
 #include <cstdio>
 #include <map>
 #include <set>
@@ -43,6 +46,48 @@ std::vector<const ReplicaResult*> sorted_results(const ResultsContent& c) {
   return out;
 }
 
+// The part of a results file that one trajectory holds, its dt the file's.
+ResultsContent of_trajectory(const ResultsContent& c, std::int64_t trajectory) {
+  ResultsContent out;
+  out.job_text = c.job_text;
+  out.job_origin = c.job_origin;
+  out.dt = c.trajectories.at(static_cast<std::size_t>(trajectory)).dt;
+  out.trajectories = {c.trajectories.at(static_cast<std::size_t>(trajectory))};
+  const auto mine = [trajectory](const auto& item) { return item.trajectory == trajectory; };
+  std::copy_if(c.slips.begin(), c.slips.end(), std::back_inserter(out.slips), mine);
+  std::copy_if(c.results.begin(), c.results.end(), std::back_inserter(out.results), mine);
+  std::copy_if(c.relaxations.begin(), c.relaxations.end(), std::back_inserter(out.relaxations), mine);
+  std::copy_if(c.failed.begin(), c.failed.end(), std::back_inserter(out.failed), mine);
+  return out;
+}
+
+// A CSV table of a results file: as `write` prints it for a job of one
+// trajectory; for a campaign, `write` of each trajectory in turn, every line
+// led by its variant and seed (the header by "variant,seed,"). Printed whole
+// once complete, so an error leaves no partial table.
+void per_trajectory(const ResultsContent& c, bool campaign, std::ostream& out,
+                    const std::function<void(const ResultsContent&, std::ostream&)>& write) {
+  std::ostringstream all;
+  if (!campaign) {
+    write(c, all);
+  } else {
+    for (std::size_t k = 0; k < c.trajectories.size(); ++k) {
+      std::ostringstream part;
+      write(of_trajectory(c, static_cast<std::int64_t>(k)), part);
+      std::istringstream lines(part.str());
+      std::string line;
+      const std::string lead = c.trajectories[k].variant + "," + std::to_string(c.trajectories[k].seed) + ",";
+      for (bool header = true; std::getline(lines, line); header = false) {
+        if (header && k == 0) all << "variant,seed," << line << "\n";
+        else if (!header) all << lead << line << "\n";
+      }
+    }
+  }
+  out << all.str();
+}
+
+bool is_campaign(const ResultsContent& c) { return parse_job(c.job_text, c.job_origin).campaign; }
+
 std::string number(const std::optional<double>& v) {
   if (!v) return "";
   char text[32];
@@ -52,7 +97,9 @@ std::string number(const std::optional<double>& v) {
 
 }  // namespace
 
-void write_advance_table(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
+namespace {
+
+void write_advance_table_of(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
   const auto slips = slips_by_index(c);
   out << "slip,t_s,size,kind,shape,alpha,omega,dt_a,note\n";
   char line[512];
@@ -70,7 +117,7 @@ void write_advance_table(const ResultsContent& c, const SweepJob& job, double be
           for (const double omega : job.omegas) {
             std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,,%s\n", static_cast<long long>(s.index),
                           s.t_start, s.size, names(kind, shape).c_str(), alpha, omega, note.c_str());
-            rows[CurveKey{s.index, kind, shape, alpha, omega}] = line;
+            rows[CurveKey{s.trajectory, s.index, kind, shape, alpha, omega}] = line;
           }
   }
   for (const auto& [key, curve] : curves_before_slips(c)) {
@@ -89,7 +136,7 @@ void write_advance_table(const ResultsContent& c, const SweepJob& job, double be
   for (const auto& [key, row] : rows) out << row;
 }
 
-void write_curves(const ResultsContent& c, std::ostream& out) {
+void write_curves_of(const ResultsContent& c, std::ostream& out) {
   out << "slip,kind,shape,alpha,omega,t,dx,response\n";
   char line[256];
   for (const ReplicaResult* r : sorted_results(c)) {
@@ -99,7 +146,7 @@ void write_curves(const ResultsContent& c, std::ostream& out) {
   }
 }
 
-void write_profiles(const ResultsContent& c, std::ostream& out) {
+void write_profiles_of(const ResultsContent& c, std::ostream& out) {
   out << "slip,kind,shape,alpha,omega,t,z,dx,response\n";
   char line[256];
   for (const ReplicaResult* r : sorted_results(c))
@@ -109,6 +156,18 @@ void write_profiles(const ResultsContent& c, std::ostream& out) {
       out << line;
     }
 }
+
+}  // namespace
+
+void write_advance_table(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
+  per_trajectory(c, job.campaign, out, [&](const ResultsContent& part, std::ostream& o) {
+    write_advance_table_of(part, job, beta, rule, o);
+  });
+}
+
+void write_curves(const ResultsContent& c, std::ostream& out) { per_trajectory(c, is_campaign(c), out, write_curves_of); }
+
+void write_profiles(const ResultsContent& c, std::ostream& out) { per_trajectory(c, is_campaign(c), out, write_profiles_of); }
 
 int table_command(const TableOptions& o, std::ostream& out) {
   if (o.beta && !(*o.beta > 0 && *o.beta <= 1)) throw InputError("--beta must be in (0, 1]");
@@ -131,17 +190,18 @@ int status_command(const std::string& path, std::ostream& out) {
   const SweepJob job = parse_job(c.job_text, c.job_origin);
   const std::size_t per_fork = replicas_per_fork(job);
   std::size_t expected_tasks = 0;
-  std::set<std::pair<std::int64_t, std::int64_t>> grid;  // the job's fork times; forks.refine adds others
+  using Fork = std::tuple<std::int64_t, std::int64_t, std::int64_t>;  // trajectory, slip, fork step
+  std::set<Fork> grid;  // the job's fork times; forks.refine adds others
   for (const auto& s : c.slips) {
-    const auto steps = fork_steps(job, s.t_start, s.window_start, c.dt);
+    const auto steps = fork_steps(job, s.t_start, s.window_start, c.trajectories.at(static_cast<std::size_t>(s.trajectory)).dt);
     expected_tasks += steps.size();
-    for (const auto step : steps) grid.insert({s.index, step});
+    for (const auto step : steps) grid.insert({s.trajectory, s.index, step});
   }
-  std::map<std::pair<std::int64_t, std::int64_t>, std::size_t> per_task;
+  std::map<Fork, std::size_t> per_task;
   std::size_t refined = 0, added_frequencies = 0;
-  std::set<std::pair<std::int64_t, std::int64_t>> refined_forks;
+  std::set<Fork> refined_forks;
   for (const auto& r : c.results) {
-    const std::pair<std::int64_t, std::int64_t> task{r.slip, r.fork_step};
+    const Fork task{r.trajectory, r.slip, r.fork_step};
     if (job.frequency_refine && std::find(job.omegas.begin(), job.omegas.end(), r.pulse.omega) == job.omegas.end()) {
       ++added_frequencies;
       ++refined;
@@ -152,10 +212,12 @@ int status_command(const std::string& path, std::ostream& out) {
       ++per_task[task];
     }
   }
-  for (const auto& r : c.relaxations) ++per_task[{r.slip, r.fork_step}];
+  for (const auto& r : c.relaxations) ++per_task[{r.trajectory, r.slip, r.fork_step}];
   std::size_t forks_done = 0;
   for (const auto& [task, n] : per_task) forks_done += n >= per_fork;
-  out << "job: " << c.job_origin << "\n"
+  out << "job: " << c.job_origin << "\n";
+  if (job.campaign) out << "trajectories (variants x seeds): " << c.trajectories.size() << "\n";
+  out
       << "slips selected: " << c.slips.size() << (job.count > 0 ? " of " + std::to_string(job.count) : std::string()) << "\n"
       << "tasks (fork times) done: " << forks_done << " of " << expected_tasks << " for the selected slips\n"
       << "replicas done: " << c.results.size() + c.relaxations.size() - refined << " of " << expected_tasks * per_fork
@@ -167,12 +229,16 @@ int status_command(const std::string& path, std::ostream& out) {
   out
       << "pending tasks: " << (expected_tasks - std::min(expected_tasks, forks_done + c.failed.size())) << "\n"
       << "failed tasks: " << c.failed.size() << "\n";
-  for (const auto& f : c.failed) out << "  slip " << f.slip << " fork step " << f.fork_step << ": " << f.message << "\n";
+  for (const auto& f : c.failed) {
+    const TrajectoryRecord& t = c.trajectories.at(static_cast<std::size_t>(f.trajectory));
+    out << "  " << (job.campaign ? t.file + " " : "") << "slip " << f.slip << " fork step " << f.fork_step << ": " << f.message << "\n";
+  }
   return 0;
 }
 
-int resonance_command(const std::string& path, bool curve, std::ostream& out) {
-  const ResultsContent c = read_results(path);
+namespace {
+
+void write_resonance_of(const ResultsContent& c, bool curve, std::ostream& out) {
   // (slip, kind, shape, alpha) -> fork time -> omega -> response
   std::map<GroupKey, std::map<double, std::map<double, double>>> groups;
   for (const auto& [key, by_time] : curves_before_slips(c)) {
@@ -182,7 +248,7 @@ int resonance_command(const std::string& path, bool curve, std::ostream& out) {
                 : "slip,kind,shape,alpha,omega_tr,omega_tr_err,peak_response,peak_to_background,peak_omega,forks,note\n");
   char line[512];
   for (const auto& [key, by_time] : groups) {
-    const auto& [slip, kind, shape, alpha] = key;
+    const auto& [trajectory, slip, kind, shape, alpha] = key;
     std::set<double> grid;
     for (const auto& [t, by_omega] : by_time)
       for (const auto& [omega, r] : by_omega) grid.insert(omega);
@@ -208,15 +274,11 @@ int resonance_command(const std::string& path, bool curve, std::ostream& out) {
       out << line;
     }
   }
-  return 0;
 }
 
-int spectra_command(const std::string& path, std::optional<double> omega, std::ostream& out) {
-  if (omega && !(*omega >= 0)) throw InputError("--omega must be >= 0");
-  const ResultsContent c = read_results(path);
+void write_spectra_of(const ResultsContent& c, std::optional<double> omega, std::ostream& rows) {
   std::map<std::pair<std::int64_t, double>, const RelaxResult*> sorted;
   for (const auto& r : c.relaxations) sorted[{r.slip, r.t}] = &r;
-  std::ostringstream rows;  // printed whole: a bad --omega leaves no partial CSV
   rows << "slip,t,omega,psd\n";
   char line[160];
   for (const auto& [key, r] : sorted) {
@@ -235,7 +297,20 @@ int spectra_command(const std::string& path, std::optional<double> omega, std::o
       for (std::size_t k = 0; k < s.omega.size(); ++k) row(s.omega[k], s.psd[k]);
     }
   }
-  out << rows.str();
+}
+
+}  // namespace
+
+int resonance_command(const std::string& path, bool curve, std::ostream& out) {
+  const ResultsContent c = read_results(path);
+  per_trajectory(c, is_campaign(c), out, [curve](const ResultsContent& part, std::ostream& o) { write_resonance_of(part, curve, o); });
+  return 0;
+}
+
+int spectra_command(const std::string& path, std::optional<double> omega, std::ostream& out) {
+  if (omega && !(*omega >= 0)) throw InputError("--omega must be >= 0");
+  const ResultsContent c = read_results(path);
+  per_trajectory(c, is_campaign(c), out, [omega](const ResultsContent& part, std::ostream& o) { write_spectra_of(part, omega, o); });
   return 0;
 }
 

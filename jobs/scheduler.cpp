@@ -1,6 +1,7 @@
 #include "jobs/scheduler.hpp"
 
 #include <algorithm>
+#include <iterator>
 #include <queue>
 
 #include "analysis/advance_time.hpp"
@@ -9,7 +10,7 @@
 
 namespace slipfork {
 
-Scheduler::Scheduler(const SweepJob& job, double dt) : job_(job), dt_(dt) {}
+Scheduler::Scheduler(const SweepJob& job, double dt, std::int64_t trajectory) : job_(job), dt_(dt), trajectory_(trajectory) {}
 
 ReplicaParameters Scheduler::parameters(PulseKind kind, PulseShape shape, double alpha, double omega) const {
   ReplicaParameters p;
@@ -28,7 +29,7 @@ std::vector<ReplicaParameters> Scheduler::replicas(std::int64_t slip) const {
     for (const auto shape : job_.shapes)
       for (const double alpha : job_.alphas) {
         for (const double omega : job_.omegas) out.push_back(parameters(kind, shape, alpha, omega));
-        if (const auto added = added_omegas_.find({slip, kind, shape, alpha}); added != added_omegas_.end())
+        if (const auto added = added_omegas_.find({trajectory_, slip, kind, shape, alpha}); added != added_omegas_.end())
           for (const double omega : added->second) out.push_back(parameters(kind, shape, alpha, omega));
       }
   return out;
@@ -44,26 +45,33 @@ void Scheduler::record(const std::vector<ReplicaResult>& rows, const std::vector
 }
 
 void Scheduler::adopt(const ResultsContent& stored) {
-  record(stored.results, stored.relaxations);
+  const auto mine = [this](const auto& item) { return item.trajectory == trajectory_; };
+  std::vector<ReplicaResult> rows;
+  std::vector<RelaxResult> relaxations;
+  std::copy_if(stored.results.begin(), stored.results.end(), std::back_inserter(rows), mine);
+  std::copy_if(stored.relaxations.begin(), stored.relaxations.end(), std::back_inserter(relaxations), mine);
+  record(rows, relaxations);
   // a stored frequency off the grid is one pulses.refine added
   if (job_.frequency_refine)
-    for (const auto& r : stored.results)
+    for (const auto& r : rows)
       if (std::find(job_.omegas.begin(), job_.omegas.end(), r.pulse.omega) == job_.omegas.end())
         added_omegas_[group_of(curve_of(r))].insert(r.pulse.omega);
-  failed_ = stored.failed;
-  for (const auto& slip : stored.slips) stored_slips_[slip.index] = slip;
+  std::copy_if(stored.failed.begin(), stored.failed.end(), std::back_inserter(failed_), mine);
+  for (const auto& slip : stored.slips)
+    if (mine(slip)) stored_slips_[slip.index] = slip;
 }
 
 std::size_t Scheduler::select(const SlipRecord& slip, std::int64_t last_snapshot_step) {
   selected_[slip.index] = slip;
+  selected_[slip.index].trajectory = trajectory_;
   const std::vector<ReplicaParameters> wanted = replicas(slip.index);
   const std::size_t queued_before = queue_.size();
   std::vector<std::int64_t>& grid_forks = grid_forks_[slip.index];
   for (const std::int64_t fork_step : fork_steps(job_, slip.t_start, slip.window_start, dt_)) {
     if (static_cast<double>(fork_step) * dt_ <= slip.t_start) grid_forks.push_back(fork_step);
-    Task task{slip.index, fork_step, {}, false};
+    Task task{trajectory_, slip.index, fork_step, {}, false};
     for (const auto& p : wanted)
-      if (!done_.count(replica_key(slip.index, fork_step, p))) task.replicas.push_back(p);
+      if (!done_.count(replica_key(trajectory_, slip.index, fork_step, p))) task.replicas.push_back(p);
     if (job_.relax) task.relax = !relax_done_.count({slip.index, fork_step, job_.relax->window, job_.relax->every});
     ++tasks_total_;
     if (task.replicas.empty() && !task.relax) {
@@ -79,8 +87,8 @@ std::size_t Scheduler::select(const SlipRecord& slip, std::int64_t last_snapshot
   // curves and groups whose grid is stored already (a resumed sweep) refine at once
   std::set<GroupKey> groups;
   for (const auto& p : wanted) {
-    refine(curve_of(slip.index, p));
-    groups.insert(group_of(curve_of(slip.index, p)));
+    refine(curve_of(trajectory_, slip.index, p));
+    groups.insert(group_of(curve_of(trajectory_, slip.index, p)));
   }
   for (const auto& group : groups) refine_frequency(group);
   return queue_.size() - queued_before;
@@ -118,7 +126,7 @@ void Scheduler::completed(const Task& task, const TaskResult& result) {
 }
 
 void Scheduler::failed(const Task& task, const std::string& message) {
-  failed_.push_back({task.slip, task.fork_step, message});
+  failed_.push_back({trajectory_, task.slip, task.fork_step, message});
   ++tasks_done_;
   finished(task, false);
 }
@@ -149,9 +157,9 @@ bool Scheduler::on_frequency_grid(const Task& task) const {
 
 void Scheduler::count_pending(const Task& task, int delta) {
   if (job_.refine && before_slip(task))
-    for (const auto& p : task.replicas) pending_[curve_of(task.slip, p)] += delta;
+    for (const auto& p : task.replicas) pending_[curve_of(trajectory_, task.slip, p)] += delta;
   if (job_.frequency_refine && on_frequency_grid(task))
-    for (const auto& p : task.replicas) group_pending_[group_of(curve_of(task.slip, p))] += delta;
+    for (const auto& p : task.replicas) group_pending_[group_of(curve_of(trajectory_, task.slip, p))] += delta;
 }
 
 // A task ended (stored, or failed: then its curves and groups refine no further in this run).
@@ -159,13 +167,13 @@ void Scheduler::finished(const Task& task, bool ok) {
   count_pending(task, -1);
   if (job_.refine && before_slip(task))
     for (const auto& p : task.replicas) {
-      const CurveKey curve = curve_of(task.slip, p);
+      const CurveKey curve = curve_of(trajectory_, task.slip, p);
       if (!ok) blocked_.insert(curve);
       refine(curve);
     }
   if (job_.frequency_refine && on_frequency_grid(task))
     for (const auto& p : task.replicas) {
-      const GroupKey group = group_of(curve_of(task.slip, p));
+      const GroupKey group = group_of(curve_of(trajectory_, task.slip, p));
       if (!ok) group_blocked_.insert(group);
       refine_frequency(group);
     }
@@ -232,13 +240,13 @@ void Scheduler::add_replica(std::int64_t slip, std::int64_t fork_step, const Rep
                            [&](const Task& t) { return t.slip == slip && t.fork_step == fork_step; });
   if (task == queue_.end()) {
     // ahead of the grid's tasks: a bisection is a chain, started as early as it can be
-    queue_.push_front(Task{slip, fork_step, {}, false});
+    queue_.push_front(Task{trajectory_, slip, fork_step, {}, false});
     task = queue_.begin();
     ++tasks_total_;
     std::erase_if(failed_, [&](const FailedTask& f) { return f.slip == slip && f.fork_step == fork_step; });
   }
   task->replicas.push_back(p);
-  if (job_.refine && static_cast<double>(fork_step) * dt_ <= selected_.at(slip).t_start) ++pending_[curve_of(slip, p)];
+  if (job_.refine && static_cast<double>(fork_step) * dt_ <= selected_.at(slip).t_start) ++pending_[curve_of(trajectory_, slip, p)];
 }
 
 ReplayedSweep replay(Scheduler scheduler, int workers, const std::function<double(const Task&)>& duration,

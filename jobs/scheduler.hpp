@@ -22,11 +22,13 @@ namespace slipfork {
 
 class Scheduler {
  public:
+  // The forks of one trajectory of the job (its index in job.trajectories).
   // job: its omegas already adopted from any stored results; dt of the trajectory.
-  Scheduler(const SweepJob& job, double dt);
+  Scheduler(const SweepJob& job, double dt, std::int64_t trajectory = 0);
 
-  // What the results file already holds (a resumed job): done replicas are
-  // not scheduled again, stored responses take part in forks.refine.
+  // What the results file already holds (a resumed job), the rows of this
+  // trajectory: done replicas are not scheduled again, stored responses take
+  // part in forks.refine.
   void adopt(const ResultsContent& stored);
 
   // A slip is selected: its fork tasks are queued, those after the last
@@ -50,6 +52,7 @@ class Scheduler {
   std::size_t tasks_total() const { return tasks_total_; }
   std::size_t tasks_done() const { return tasks_done_; }
   const std::vector<FailedTask>& failures() const { return failed_; }
+  std::int64_t trajectory() const { return trajectory_; }
   // Every slip with rows: those of earlier runs and the ones selected now.
   std::vector<SlipRecord> slips() const;
 
@@ -71,6 +74,7 @@ class Scheduler {
 
   SweepJob job_;
   double dt_;
+  std::int64_t trajectory_;
   std::map<std::int64_t, SlipRecord> stored_slips_, selected_;
   std::set<ReplicaKey> done_;
   std::set<std::tuple<std::int64_t, std::int64_t, double, std::int64_t>> relax_done_;  // slip, fork step, window, every

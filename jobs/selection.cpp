@@ -36,7 +36,7 @@ std::vector<SlipRecord> SlipSelector::slip_ended(const Slip& slip) {
   if (slip.size >= job_.previous_min_size) previous_end_ = slip.t_end;
   if (complete()) return out;
   if (slip.t_start >= job_.from && slip.size >= job_.min_size && (!job_.max_size || slip.size <= *job_.max_size)) {
-    const SlipRecord record{index, slip.t_start, slip.t_end, slip.size, fork_window_start(job_, slip.t_start, previous_end)};
+    const SlipRecord record{0, index, slip.t_start, slip.t_end, slip.size, fork_window_start(job_, slip.t_start, previous_end)};
     if (times_.empty()) take(record, out);
     for (std::size_t k = 0; k < times_.size(); ++k) {
       TimeMatch& m = times_[k];

@@ -13,6 +13,7 @@
 #include <memory>
 #include <optional>
 #include <thread>
+#include <variant>
 
 #include "analysis/slips.hpp"
 #include "jobs/driver.hpp"
@@ -41,8 +42,40 @@ bool exists(const std::string& path) {
   return std::filesystem::exists(path, ignored);
 }
 
-// Rank 0: drives the trajectory, observes its slips, hands the scheduler's
-// tasks to the workers (and to itself) and writes every result.
+// A drive task covers this much time (rounded to whole snapshot intervals):
+// long against the cost of reopening the file, short against the wait of a
+// slip's forks for the end of the drive that found it.
+constexpr double kDriveSpan = 100.0;
+
+// One trajectory of the job, as rank 0 sees it: how far its file is driven,
+// its slips as the drive reports them, and the scheduler of its forks.
+struct Trajectory {
+  Trajectory(const SweepJob& job, std::int64_t index, double dt) : scheduler(job, dt, index), selector(job) {}
+  std::int64_t index = 0;
+  std::string label;          // "" for a job of one trajectory, else "VARIANT seed N: "
+  TrajectoryRecord record;    // as the results file lists it
+  std::int64_t step = -1;     // its file's newest snapshot; -1: no file yet
+  std::int64_t target = 0;    // trajectory.until (or the file's end, when later), in steps
+  std::int64_t span = 0;      // steps per drive task: whole snapshot intervals
+  bool drive_out = false;     // a drive task of it is running
+  double driven_at = 0;       // the time its file reaches
+  Scheduler scheduler;
+  SlipSelector selector;
+  std::optional<SlipDetector> detector;
+};
+
+// One unit of work and its result: a fork task or a drive task.
+using Work = std::variant<Task, DriveTask>;
+using WorkResult = std::variant<TaskResult, DriveResult>;
+
+WorkResult run_work(const SweepJob& job, const Work& work, TaskCache& cache) {
+  if (const auto* drive = std::get_if<DriveTask>(&work)) return run_drive(job, *drive);
+  return run_task(job, std::get<Task>(work), cache);
+}
+
+// Rank 0: hands the trajectories' drive tasks and their forks' tasks to the
+// workers (and to itself), observes the slips each drive reports, and writes
+// every result.
 class Master {
  public:
   Master(const SweepJob& job, std::vector<std::string> computed_by)
@@ -63,16 +96,34 @@ class Master {
       adopt_stored_omegas(job_.omegas, stored_omegas);
       results_exist_ = true;
     }
-    driver_.emplace(DriverOptions{job.trajectory, job.scene, job.snapshot_every, job.series_every});
-    dt_ = driver_->config().run.dt;
-    scheduler_.emplace(job_, dt_);
-    if (stored) scheduler_->adopt(*stored);
-    target_ = std::max<std::int64_t>(driver_->engine().step_count(), std::llround(job.until / dt_));
-    detector_.emplace(driver_->config().slips.threshold);
-    selector_.emplace(job);
-    const Series& h = driver_->history();
-    for (std::size_t k = 0; k < h.size(); ++k) observe(h.t[k], h.V_x[k], h.X[k]);
-    if (!driving()) finish_selection();
+    for (std::size_t k = 0; k < job_.trajectories.size(); ++k) {
+      const TrajectorySpec& spec = job_.trajectories[k];
+      const auto progress = trajectory_progress(spec.file, spec.scene);
+      const Config scene = progress ? progress->config : spec.scene.value_or(load_config("", {}));
+      const double dt = scene.run.dt;
+      auto t = std::make_unique<Trajectory>(job_, static_cast<std::int64_t>(k), dt);
+      t->index = static_cast<std::int64_t>(k);
+      if (job_.campaign)
+        t->label = (spec.variant.empty() ? "" : spec.variant + " ") + "seed " + std::to_string(scene.seed) + ": ";
+      t->record = {spec.variant, scene.seed, spec.file, dt};
+      const std::int64_t snapshot_every =
+          job_.snapshot_every ? std::max<std::int64_t>(1, std::llround(*job_.snapshot_every / dt))
+                              : (progress ? progress->snapshot_every : std::max<std::int64_t>(1, std::llround(50.0 / dt)));
+      t->span = snapshot_every * std::max<std::int64_t>(1, std::llround(kDriveSpan / dt / static_cast<double>(snapshot_every)));
+      t->target = std::llround(job_.until / dt);
+      t->detector.emplace(scene.slips.threshold);
+      if (stored) t->scheduler.adopt(*stored);
+      trajectories_.push_back(std::move(t));
+      Trajectory& tr = *trajectories_.back();
+      if (progress) {
+        tr.step = progress->step;
+        tr.target = std::max(tr.target, tr.step);
+        const Series& h = progress->history;
+        for (std::size_t n = 0; n < h.size(); ++n) observe(tr, h.t[n], h.V_x[n], h.X[n]);
+        tr.driven_at = static_cast<double>(tr.step) * dt;
+        if (!needs_drive(tr)) finish_selection(tr);
+      }
+    }
     write({});
   }
 
@@ -80,29 +131,26 @@ class Master {
     const auto start = std::chrono::steady_clock::now();
     auto last_print = start;
     while (true) {
-      if (driving()) {
-        if (const auto sample = driver_->advance(target_)) observe(sample->t, sample->V_x, sample->X);
-        scheduler_->release(driver_->last_snapshot_step());
-        if (!driving()) {
-          finish_selection();
-          std::fprintf(stderr, "sweep: driving done at t = %g\n", driver_->engine().time());
-        }
+      if (ranks_ == 1 || !kTaskThread) {
+        if (idle()) break;
         if (ranks_ > 1) serve();
-      } else if (ranks_ == 1 || !kTaskThread) {
-        if (scheduler_->queue_empty() && in_flight_ == 0) break;
-        if (ranks_ > 1) serve();
-        if (!scheduler_->queue_empty()) run_locally();
+        if (auto work = next_work()) run_locally(std::move(*work));
         else std::this_thread::sleep_for(std::chrono::milliseconds(1));
       } else {
-        if (scheduler_->queue_empty() && in_flight_ == 0 && !local_) break;
-        serve();  // idle workers get tasks first
+        if (idle() && !local_) break;
+        serve();  // idle workers get work first
         // then rank 0 works too, on a thread of its own, while this one keeps
         // answering the workers: a worker's send of its result completes only
-        // once rank 0 receives it, so a rank 0 busy with a task of its own
-        // would hold each worker for up to two of them
+        // once rank 0 receives it, so a rank 0 busy with work of its own
+        // would hold each worker for up to two tasks
         const bool collected = collect_local();
-        if (!local_ && !scheduler_->queue_empty()) start_local();
-        else if (!collected) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        bool started = false;
+        if (!local_)
+          if (auto work = next_work()) {
+            start_local(std::move(*work));
+            started = true;
+          }
+        if (!collected && !started) std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
       const auto now = std::chrono::steady_clock::now();
       if (now - last_print > std::chrono::seconds(5)) {
@@ -118,116 +166,175 @@ class Master {
  private:
   // Drive on until the selection is complete and every fork after a slip
   // (forks.after) has been reached.
-  bool driving() const {
-    if (driver_->engine().step_count() >= target_) return false;
-    return !selector_->complete() || scheduler_->deferred() > 0;
+  static bool needs_drive(const Trajectory& t) {
+    if (t.step < 0) return true;
+    if (t.step >= t.target) return false;
+    return !t.selector.complete() || t.scheduler.deferred() > 0;
   }
 
+  // Nothing runs, and nothing is left to hand out.
+  bool idle() const {
+    if (in_flight_ > 0) return false;
+    for (const auto& t : trajectories_)
+      if (t->drive_out || needs_drive(*t) || !t->scheduler.queue_empty()) return false;
+    return true;
+  }
+
+  // Drives first (the forks wait for them), each from where its file ends to
+  // the next multiple of its span; then forks, by trajectory.
+  std::optional<Work> next_work() {
+    for (auto& t : trajectories_)
+      if (!t->drive_out && needs_drive(*t)) {
+        t->drive_out = true;
+        const std::int64_t from = std::max<std::int64_t>(t->step, 0);
+        return Work{DriveTask{t->index, t->step, std::min(t->target, (from / t->span + 1) * t->span)}};
+      }
+    for (auto& t : trajectories_)
+      if (auto task = t->scheduler.next()) {
+        if (!first_task_) first_task_ = std::chrono::steady_clock::now();
+        return Work{std::move(*task)};
+      }
+    return std::nullopt;
+  }
+
+  Trajectory& of(std::int64_t index) { return *trajectories_.at(static_cast<std::size_t>(index)); }
+
   // One series row: the slip it ends, and the slips.times matches it decides.
-  void observe(double t, double vx, double x) {
-    if (const auto slip = detector_->feed(t, vx, x))
-      for (const auto& s : selector_->slip_ended(*slip)) select(s);
-    for (const auto& s : selector_->reached(t, detector_->slipping_since())) select(s);
+  void observe(Trajectory& t, double time, double vx, double x) {
+    if (const auto slip = t.detector->feed(time, vx, x))
+      for (const auto& s : t.selector.slip_ended(*slip)) select(t, s);
+    for (const auto& s : t.selector.reached(time, t.detector->slipping_since())) select(t, s);
   }
 
   // Driving ended (at `until`, or the selection is complete).
-  void finish_selection() {
-    for (const auto& s : selector_->finish()) select(s);
-    if (const std::size_t dropped = scheduler_->drop_deferred())
-      std::fprintf(stderr, "sweep: %zu fork times after the last slip lie beyond trajectory.until: skipped\n", dropped);
+  void finish_selection(Trajectory& t) {
+    for (const auto& s : t.selector.finish()) select(t, s);
+    if (const std::size_t dropped = t.scheduler.drop_deferred())
+      std::fprintf(stderr, "sweep: %s%zu fork times after the last slip lie beyond trajectory.until: skipped\n",
+                   t.label.c_str(), dropped);
   }
 
-  void select(const SlipRecord& slip) {
-    // forks just before now replay from a snapshot that must be on disk
-    driver_->snapshot_now();
-    const std::size_t queued = scheduler_->select(slip, driver_->last_snapshot_step());
-    write({});
-    const std::size_t waiting = scheduler_->deferred();
-    std::fprintf(stderr, "sweep: slip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s\n",
+  void select(Trajectory& t, const SlipRecord& slip) {
+    const std::size_t queued = t.scheduler.select(slip, std::max<std::int64_t>(t.step, 0));
+    selected_now_ = true;
+    const std::size_t waiting = t.scheduler.deferred();
+    std::fprintf(stderr, "sweep: %sslip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s\n", t.label.c_str(),
                  static_cast<long long>(slip.index), slip.t_start, slip.size, queued,
                  waiting == 0 ? "" : (", " + std::to_string(waiting) + " after it wait for the drive").c_str());
   }
 
-  void started_tasks() {
-    if (!first_task_) first_task_ = std::chrono::steady_clock::now();
+  void driven(const DriveTask& task, const DriveResult& result) {
+    Trajectory& t = of(task.trajectory);
+    t.drive_out = false;
+    t.step = result.step;
+    t.driven_at = static_cast<double>(result.step) * t.record.dt;
+    drive_seconds_ += result.seconds;
+    selected_now_ = false;
+    for (const auto& row : result.rows) observe(t, row.t, row.V_x, row.X);
+    t.scheduler.release(t.step);
+    if (!needs_drive(t)) {
+      finish_selection(t);
+      std::fprintf(stderr, "sweep: %sdriving done at t = %g\n", t.label.c_str(), t.driven_at);
+    }
+    if (selected_now_) write({});
   }
 
-  void record(const Task& task, const TaskResult& result) {
-    replica_steps_ += result.replica_steps;
-    write(result);
-    scheduler_->completed(task, result);
+  void record(const Work& work, WorkResult& result, int rank) {
+    if (const auto* drive = std::get_if<DriveTask>(&work)) return driven(*drive, std::get<DriveResult>(result));
+    const Task& task = std::get<Task>(work);
+    TaskResult& rows = std::get<TaskResult>(result);
+    // each row records the code and host of the rank that computed it
+    for (auto& r : rows.rows) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
+    for (auto& r : rows.relaxations) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
+    replica_steps_ += rows.replica_steps;
+    write(rows);
+    of(task.trajectory).scheduler.completed(task, rows);
   }
-  void record_failure(const Task& task, const std::string& message) {
-    scheduler_->failed(task, message);
+  void record_failure(const Work& work, const std::string& message) {
+    if (const auto* drive = std::get_if<DriveTask>(&work))
+      throw std::runtime_error(job_.trajectories.at(static_cast<std::size_t>(drive->trajectory)).file +
+                               ": driving failed: " + message);
+    const Task& task = std::get<Task>(work);
+    of(task.trajectory).scheduler.failed(task, message);
     write({});
   }
 
   void write(const TaskResult& result) {
-    write_results(job_.results, results_exist_, job_.text, job_.origin, dt_, scheduler_->slips(), result.rows,
-                  result.relaxations, scheduler_->failures());
+    std::vector<TrajectoryRecord> records;
+    std::vector<SlipRecord> slips;
+    std::vector<FailedTask> failures;
+    for (const auto& t : trajectories_) {
+      records.push_back(t->record);
+      const auto s = t->scheduler.slips();
+      slips.insert(slips.end(), s.begin(), s.end());
+      failures.insert(failures.end(), t->scheduler.failures().begin(), t->scheduler.failures().end());
+    }
+    write_results(job_.results, results_exist_, job_.text, job_.origin, records, slips, result.rows, result.relaxations,
+                  failures);
     results_exist_ = true;
   }
 
-  // Each row records the code and host of the rank that computed it.
-  TaskResult& stamp(TaskResult& result, int rank) const {
-    for (auto& r : result.rows) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
-    for (auto& r : result.relaxations) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
-    return result;
-  }
-
-  void run_locally() {
-    started_tasks();
-    const Task task = *scheduler_->next();
+  void run_locally(Work work) {
+    std::optional<WorkResult> result;
     try {
-      TaskResult result = run_task(job_, task, cache_);
-      record(task, stamp(result, 0));
+      result = run_work(job_, work, cache_);
     } catch (const std::exception& e) {
-      record_failure(task, e.what());
+      if (std::holds_alternative<DriveTask>(work)) throw;  // a drive's error ends the job, as in `slipfork run`
+      record_failure(work, e.what());
+      return;
     }
+    record(work, *result, 0);
   }
 
-  // Rank 0's own task when there are workers: run on a thread while this one
+  // Rank 0's own work when there are workers: run on a thread while this one
   // serves them (MPI is called from this thread only; HDF5 is built
-  // thread-safe). Only once the trajectory is driven, so the thread reads a
-  // trajectory that nothing writes any more.
+  // thread-safe). The thread touches one trajectory file and this one only
+  // the results file.
   struct Local {
     SweepJob job;
-    Task task;
-    std::optional<TaskResult> result;
-    std::string error;
+    Work work;
+    std::optional<WorkResult> result;
+    std::exception_ptr error;
     std::atomic<bool> done{false};
     std::thread thread;
     ~Local() {
       if (thread.joinable()) thread.join();
     }
   };
-  void start_local() {
-    started_tasks();
+  void start_local(Work work) {
     local_ = std::make_unique<Local>();
     local_->job = job_;
-    local_->task = *scheduler_->next();
+    local_->work = std::move(work);
     Local* l = local_.get();
     TaskCache* cache = &cache_;  // one task at a time on rank 0: this thread, or the main one
     l->thread = std::thread([l, cache]() {
       try {
-        l->result = run_task(l->job, l->task, *cache);
-      } catch (const std::exception& e) {
-        l->error = e.what();
+        l->result = run_work(l->job, l->work, *cache);
+      } catch (...) {
+        l->error = std::current_exception();
       }
       l->done.store(true, std::memory_order_release);
     });
   }
-  // Records rank 0's task when it has ended; false while it runs (or none does).
+  // Records rank 0's work when it has ended; false while it runs (or none does).
   bool collect_local() {
     if (!local_ || !local_->done.load(std::memory_order_acquire)) return false;
     local_->thread.join();
     const std::unique_ptr<Local> l = std::move(local_);
-    if (l->result) record(l->task, stamp(*l->result, 0));
-    else record_failure(l->task, l->error);
+    if (l->result) {
+      record(l->work, *l->result, 0);
+    } else {
+      if (std::holds_alternative<DriveTask>(l->work)) std::rethrow_exception(l->error);
+      try {
+        std::rethrow_exception(l->error);
+      } catch (const std::exception& e) {
+        record_failure(l->work, e.what());
+      }
+    }
     return true;
   }
 
-  // Takes every result that has arrived and hands out tasks to idle workers.
+  // Takes every result that has arrived and hands out work to idle workers.
   void serve() {
     while (true) {
       int flag = 0;
@@ -241,27 +348,31 @@ class Master {
           std::string message(static_cast<std::size_t>(length), '\0');
           MPI_Recv(message.data(), length, MPI_CHAR, source, kFailed, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
           --in_flight_;
-          record_failure(assigned_[source], message);
+          record_failure(assigned_.at(source), message);
         } else {
           int length = 0;
           MPI_Get_count(&status, MPI_DOUBLE, &length);
           std::vector<double> buffer(static_cast<std::size_t>(length));
           MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-          if (status.MPI_TAG == kResult) {
-            TaskResult result = decode_result(buffer);
+          if (status.MPI_TAG == kResult || status.MPI_TAG == kDriven) {
+            WorkResult result;
+            if (status.MPI_TAG == kResult) result = decode_result(buffer);
+            else result = decode_driven(buffer);
             --in_flight_;
-            record(assigned_[source], stamp(result, source));
+            record(assigned_.at(source), result, source);
           }
         }
         idle_.push_back(source);
       }
-      while (!idle_.empty() && !scheduler_->queue_empty()) {
+      while (!idle_.empty()) {
+        auto work = next_work();
+        if (!work) break;
         const int worker = idle_.front();
         idle_.pop_front();
-        started_tasks();
-        assigned_[worker] = *scheduler_->next();
-        const auto message = encode(assigned_[worker]);
-        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, kTask, MPI_COMM_WORLD);
+        assigned_[worker] = std::move(*work);
+        const bool drive = std::holds_alternative<DriveTask>(assigned_[worker]);
+        const auto message = drive ? encode(std::get<DriveTask>(assigned_[worker])) : encode(std::get<Task>(assigned_[worker]));
+        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, drive ? kDrive : kTask, MPI_COMM_WORLD);
         ++in_flight_;
       }
       if (!flag) return;
@@ -272,32 +383,47 @@ class Master {
     const double elapsed =
         first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
-    const std::size_t left =
-        scheduler_->queued() + scheduler_->deferred() + static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0);
-    const std::size_t done = scheduler_->tasks_done();
+    std::size_t left = static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0), done = 0, total = 0, driving = 0;
+    double t_min = INFINITY;
+    for (const auto& t : trajectories_) {
+      left += t->scheduler.queued() + t->scheduler.deferred();
+      done += t->scheduler.tasks_done();
+      total += t->scheduler.tasks_total();
+      if (needs_drive(*t) || t->drive_out) {
+        ++driving;
+        t_min = std::min(t_min, t->driven_at);
+      }
+    }
     const double per_task = done > 0 ? elapsed / static_cast<double>(done) : NAN;
-    std::fprintf(stderr, "sweep: t = %.1f / %.1f, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n",
-                 driver_->engine().time(), static_cast<double>(target_) * dt_, done, left, scheduler_->tasks_total(), rate,
-                 driving() ? "after driving" : format_duration(per_task * static_cast<double>(left)).c_str());
+    std::string where;
+    if (trajectories_.size() == 1) {
+      char text[64];
+      std::snprintf(text, sizeof text, "t = %.1f / %.1f", trajectories_[0]->driven_at, job_.until);
+      where = text;
+    } else {
+      char text[96];
+      std::snprintf(text, sizeof text, "%zu of %zu trajectories driving (the last at t = %.1f / %.1f)", driving,
+                    trajectories_.size(), driving ? t_min : job_.until, job_.until);
+      where = text;
+    }
+    std::fprintf(stderr, "sweep: %s, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n", where.c_str(),
+                 done, left, total, rate,
+                 driving ? "after driving" : format_duration(per_task * static_cast<double>(left)).c_str());
   }
 
   SweepJob job_;  // the job, its omegas those of the stored results they match (adopt_stored_omegas)
   int ranks_;
   std::vector<std::string> computed_by_;  // "slipfork VERSION on HOST" of each rank
   FileLock lock_;
-  std::optional<TrajectoryDriver> driver_;
-  std::optional<SlipDetector> detector_;
-  std::optional<SlipSelector> selector_;
-  std::optional<Scheduler> scheduler_;
+  std::vector<std::unique_ptr<Trajectory>> trajectories_;
   TaskCache cache_;  // rank 0's forks and references, kept between its tasks
-  double dt_ = 0;
-  std::int64_t target_ = 0;
   std::deque<int> idle_;
-  std::map<int, Task> assigned_;
-  std::unique_ptr<Local> local_;  // rank 0's task in progress (with workers)
+  std::map<int, Work> assigned_;
+  std::unique_ptr<Local> local_;  // rank 0's work in progress (with workers)
   int in_flight_ = 0;
-  double replica_steps_ = 0;
+  double replica_steps_ = 0, drive_seconds_ = 0;
   bool results_exist_ = false;
+  bool selected_now_ = false;  // a slip was selected while observing a drive's rows
   std::optional<std::chrono::steady_clock::time_point> first_task_;
 };
 
@@ -323,7 +449,7 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run, 
       try {
         // checked and sized before any file is made
         const Config scene = job_scene(job);
-        check_step_grid(job, scene.run.dt);
+        for (const auto& t : job.trajectories) check_step_grid(job, t.scene ? t.scene->run.dt : scene.run.dt);
         print_job_size(job, scene);
         if (!dry_run) master.emplace(job, computed_by);
         ok = 1;

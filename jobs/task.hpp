@@ -14,6 +14,7 @@
 namespace slipfork {
 
 struct Task {
+  std::int64_t trajectory = 0;  // its index in job.trajectories
   std::int64_t slip = 0, fork_step = 0;
   std::vector<ReplicaParameters> replicas;
   bool relax = false;  // the fork's relaxation replica is still needed
@@ -31,12 +32,33 @@ struct TaskResult {
 // replays nothing and shares the reference. Bounded; a miss recomputes the
 // same bits, so what it holds changes no result.
 struct TaskCache {
+  std::int64_t trajectory = -1;             // whose forks these are
   std::map<std::int64_t, ForkPoint> forks;  // by fork step
   ReferenceCache references;
 };
 
-// Every replica of one task, on this rank: reads the fork from the job's
-// trajectory unless `cache` holds it.
+// Every replica of one task, on this rank: reads the fork from its
+// trajectory's file unless `cache` holds it.
 TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache);
+
+// The other unit of work: one trajectory of the job driven on, from the
+// newest snapshot in its file (or prepared anew) to `to_step`, a snapshot
+// written there. The snapshot grid and the drive's bits do not depend on
+// where a drive task starts or ends.
+struct DriveTask {
+  std::int64_t trajectory = 0;
+  std::int64_t from_step = -1;  // where its file ends now; -1: no file yet (it is prepared first)
+  std::int64_t to_step = 0;
+};
+struct SeriesPoint {
+  double t, V_x, X;  // what slip detection reads
+};
+struct DriveResult {
+  std::vector<SeriesPoint> rows;  // the series rows past from_step (with a new file, its first row too)
+  std::int64_t step = 0;          // the step reached, a snapshot on disk
+  double seconds = 0;             // its wall time
+};
+// InputError when the file does not end at from_step (another process drove it).
+DriveResult run_drive(const SweepJob& job, const DriveTask& task);
 
 }  // namespace slipfork

@@ -43,18 +43,39 @@ void wait_for_message(int source, MPI_Status* status) {
 }
 
 std::vector<double> encode(const Task& t) {
-  std::vector<double> v{static_cast<double>(t.slip), static_cast<double>(t.fork_step), t.relax ? 1.0 : 0.0,
-                        static_cast<double>(t.replicas.size())};
+  std::vector<double> v{static_cast<double>(t.trajectory), static_cast<double>(t.slip), static_cast<double>(t.fork_step),
+                        t.relax ? 1.0 : 0.0, static_cast<double>(t.replicas.size())};
   for (const auto& p : t.replicas) for_each_parameter(p, Writer{v});
   return v;
 }
 
 Task decode_task(const std::vector<double>& v) {
-  Task t{static_cast<std::int64_t>(v.at(0)), static_cast<std::int64_t>(v.at(1)), {}, v.at(2) != 0.0};
-  std::size_t at = 4;
-  t.replicas.resize(static_cast<std::size_t>(v.at(3)));
+  Task t{static_cast<std::int64_t>(v.at(0)), static_cast<std::int64_t>(v.at(1)), static_cast<std::int64_t>(v.at(2)), {},
+         v.at(3) != 0.0};
+  std::size_t at = 5;
+  t.replicas.resize(static_cast<std::size_t>(v.at(4)));
   for (auto& p : t.replicas) for_each_parameter(p, Reader{v, at});
   return t;
+}
+
+std::vector<double> encode(const DriveTask& t) {
+  return {static_cast<double>(t.trajectory), static_cast<double>(t.from_step), static_cast<double>(t.to_step)};
+}
+
+DriveTask decode_drive(const std::vector<double>& v) {
+  return {static_cast<std::int64_t>(v.at(0)), static_cast<std::int64_t>(v.at(1)), static_cast<std::int64_t>(v.at(2))};
+}
+
+std::vector<double> encode(const DriveResult& r) {
+  std::vector<double> v{static_cast<double>(r.step), r.seconds};
+  for (const auto& row : r.rows) v.insert(v.end(), {row.t, row.V_x, row.X});
+  return v;
+}
+
+DriveResult decode_driven(const std::vector<double>& v) {
+  DriveResult r{{}, static_cast<std::int64_t>(v.at(0)), v.at(1)};
+  for (std::size_t at = 2; at + 2 < v.size(); at += 3) r.rows.push_back({v[at], v[at + 1], v[at + 2]});
+  return r;
 }
 
 // Variable parts (layers, lags) follow their row, preceded by their count.
@@ -112,10 +133,10 @@ void serve_as_worker(const SweepJob& job) {
     std::vector<double> buffer(static_cast<std::size_t>(length));
     MPI_Recv(buffer.data(), length, MPI_DOUBLE, 0, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
     if (status.MPI_TAG == kStop) return;
-    const Task task = decode_task(buffer);
     try {
-      const auto message = encode(run_task(job, task, cache));
-      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, 0, kResult, MPI_COMM_WORLD);
+      const bool drive = status.MPI_TAG == kDrive;
+      const auto message = drive ? encode(run_drive(job, decode_drive(buffer))) : encode(run_task(job, decode_task(buffer), cache));
+      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, 0, drive ? kDriven : kResult, MPI_COMM_WORLD);
     } catch (const std::exception& e) {
       const std::string what = e.what();
       MPI_Send(what.data(), static_cast<int>(what.size()), MPI_CHAR, 0, kFailed, MPI_COMM_WORLD);

@@ -12,7 +12,8 @@
 
 namespace slipfork {
 
-enum Tag : int { kReady = 1, kTask = 2, kStop = 3, kResult = 4, kFailed = 5 };
+// kTask and kResult: a fork task and its rows; kDrive and kDriven: a drive task and its series.
+enum Tag : int { kReady = 1, kTask = 2, kStop = 3, kResult = 4, kFailed = 5, kDrive = 6, kDriven = 7 };
 
 // Waits for a message without spinning.
 void wait_for_message(int source, MPI_Status* status);
@@ -21,6 +22,10 @@ std::vector<double> encode(const Task& task);
 Task decode_task(const std::vector<double>& message);
 std::vector<double> encode(const TaskResult& result);
 TaskResult decode_result(const std::vector<double>& message);
+std::vector<double> encode(const DriveTask& task);
+DriveTask decode_drive(const std::vector<double>& message);
+std::vector<double> encode(const DriveResult& result);
+DriveResult decode_driven(const std::vector<double>& message);
 
 // A worker rank: takes tasks from rank 0 until told to stop.
 void serve_as_worker(const SweepJob& job);

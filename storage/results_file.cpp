@@ -38,10 +38,18 @@ template <class Row, class Walk>
 std::vector<Row> read_rows(hid_t group, Walk&& walk) {
   std::vector<Column> columns;
   Row proto;
+  std::vector<bool> absent;
   walk(proto, [&](const char* name, auto& field) {
-    columns.emplace_back(h5::read_vector<Stored<std::decay_t<decltype(field)>>>(group, name));
+    using S = Stored<std::decay_t<decltype(field)>>;
+    // files before campaigns hold one trajectory and no column for it
+    absent.push_back(std::string(name) == "trajectory" && !h5::exists(group, name));
+    columns.emplace_back(absent.back() ? std::vector<S>{} : h5::read_vector<S>(group, name));
   });
-  const std::size_t rows = columns.empty() ? 0 : std::visit([](const auto& c) { return c.size(); }, columns[0]);
+  std::size_t rows = 0;
+  for (std::size_t n = 0; n < columns.size(); ++n)
+    if (!absent[n]) rows = std::visit([](const auto& c) { return c.size(); }, columns[n]);
+  for (std::size_t n = 0; n < columns.size(); ++n)
+    if (absent[n]) std::visit([&](auto& c) { c.assign(rows, 0); }, columns[n]);
   std::vector<Row> out(rows);
   for (std::size_t row = 0; row < rows; ++row) {
     std::size_t n = 0;
@@ -112,15 +120,17 @@ void create_version_2_parts(hid_t file) {
 void write_slips(hid_t file, const std::vector<SlipRecord>& slips) {
   if (h5::exists(file, "slips")) H5Ldelete(file, "slips", H5P_DEFAULT);
   Handle g = h5::create_group(file, "slips");
-  std::vector<std::int64_t> index;
+  std::vector<std::int64_t> trajectory, index;
   std::vector<double> t0, t1, size, window_start;
   for (const auto& s : slips) {
+    trajectory.push_back(s.trajectory);
     index.push_back(s.index);
     t0.push_back(s.t_start);
     t1.push_back(s.t_end);
     size.push_back(s.size);
     window_start.push_back(s.window_start);
   }
+  h5::write_vector(g, "trajectory", trajectory);
   h5::write_vector(g, "index", index);
   h5::write_vector(g, "t_start", t0);
   h5::write_vector(g, "t_end", t1);
@@ -158,16 +168,54 @@ std::vector<std::string> read_strings(hid_t group, const std::string& name) {
 void write_failed(hid_t file, const std::vector<FailedTask>& failed) {
   if (h5::exists(file, "failed")) H5Ldelete(file, "failed", H5P_DEFAULT);
   Handle g = h5::create_group(file, "failed");
-  std::vector<std::int64_t> slip, step;
+  std::vector<std::int64_t> trajectory, slip, step;
   std::vector<std::string> messages;
   for (const auto& f : failed) {
+    trajectory.push_back(f.trajectory);
     slip.push_back(f.slip);
     step.push_back(f.fork_step);
     messages.push_back(f.message);
   }
+  h5::write_vector(g, "trajectory", trajectory);
   h5::write_vector(g, "slip", slip);
   h5::write_vector(g, "fork_step", step);
   write_strings(g, "messages", messages);
+}
+
+// The job's trajectories, one entry per index the rows' `trajectory` column holds.
+void write_trajectories(hid_t file, const std::vector<TrajectoryRecord>& trajectories) {
+  Handle g = h5::create_group(file, "trajectories");
+  std::vector<std::string> variant, path;
+  std::vector<std::int64_t> seed;
+  std::vector<double> dt;
+  for (const auto& t : trajectories) {
+    variant.push_back(t.variant);
+    path.push_back(t.file);
+    seed.push_back(t.seed);
+    dt.push_back(t.dt);
+  }
+  write_strings(g, "variant", variant);
+  write_strings(g, "file", path);
+  h5::write_vector(g, "seed", seed);
+  h5::write_vector(g, "dt", dt);
+}
+
+std::vector<TrajectoryRecord> read_trajectories(hid_t file) {
+  std::vector<TrajectoryRecord> out;
+  if (!h5::exists(file, "trajectories")) return out;
+  Handle g = h5::open_group(file, "trajectories");
+  const auto variant = read_strings(g, "variant");
+  const auto path = read_strings(g, "file");
+  const auto seed = h5::read_vector<std::int64_t>(g, "seed");
+  const auto dt = h5::read_vector<double>(g, "dt");
+  for (std::size_t k = 0; k < seed.size(); ++k) out.push_back({variant.at(k), seed[k], path.at(k), dt.at(k)});
+  return out;
+}
+
+// A column that files before campaigns lack: their one trajectory, 0.
+std::vector<std::int64_t> trajectory_column(hid_t group, std::size_t rows) {
+  return h5::exists(group, "trajectory") ? h5::read_vector<std::int64_t>(group, "trajectory")
+                                         : std::vector<std::int64_t>(rows, 0);
 }
 
 // Who computed each row: a table of "slipfork VERSION on HOST" strings and,
@@ -321,7 +369,11 @@ ResultsContent read_results(const std::string& path) {
     const auto size = h5::read_vector<double>(slips, "size");
     const auto window_start =
         version >= 2 ? h5::read_vector<double>(slips, "window_start") : std::vector<double>(index.size(), NAN);
-    for (std::size_t k = 0; k < index.size(); ++k) c.slips.push_back({index[k], t0[k], t1[k], size[k], window_start.at(k)});
+    const auto trajectory = trajectory_column(slips, index.size());
+    for (std::size_t k = 0; k < index.size(); ++k)
+      c.slips.push_back({trajectory.at(k), index[k], t0[k], t1[k], size[k], window_start.at(k)});
+    c.trajectories = read_trajectories(file);
+    if (c.trajectories.empty()) c.trajectories.push_back({"", -1, "", c.dt});  // seed -1: not recorded
     // the rows of every committed segment (an older write), then this file's
     for (const auto n : segment_indices(path)) {
       if (n >= info.index) continue;  // not committed: a link made by a write killed before its rename
@@ -343,15 +395,16 @@ ResultsContent read_results(const std::string& path) {
     Handle failed = h5::open_group(file, "failed");
     const auto fslip = h5::read_vector<std::int64_t>(failed, "slip");
     const auto fstep = h5::read_vector<std::int64_t>(failed, "fork_step");
+    const auto ftrajectory = trajectory_column(failed, fslip.size());
     if (h5::exists(failed, "messages_length")) {
       const auto messages = read_strings(failed, "messages");
-      for (std::size_t k = 0; k < fslip.size(); ++k) c.failed.push_back({fslip[k], fstep[k], messages.at(k)});
+      for (std::size_t k = 0; k < fslip.size(); ++k) c.failed.push_back({ftrajectory.at(k), fslip[k], fstep[k], messages.at(k)});
     } else {  // files before the lengths: one message per line
       const std::string messages = h5::read_string_attribute(failed, "messages");
       std::size_t pos = 0;
       for (std::size_t k = 0; k < fslip.size(); ++k) {
         const auto end = messages.find('\n', pos);
-        c.failed.push_back({fslip[k], fstep[k], messages.substr(pos, end - pos)});
+        c.failed.push_back({ftrajectory.at(k), fslip[k], fstep[k], messages.substr(pos, end - pos)});
         pos = end == std::string::npos ? messages.size() : end + 1;
       }
     }
@@ -364,8 +417,10 @@ ResultsContent read_results(const std::string& path) {
 }
 
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
-                   double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
-                   const std::vector<RelaxResult>& new_relaxations, const std::vector<FailedTask>& failed) {
+                   const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
+                   const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
+                   const std::vector<FailedTask>& failed) {
+  const double dt = trajectories.empty() ? 0.0 : trajectories.front().dt;
   // Each write makes a new small file with the rows of this write (and the
   // slips, failed tasks and job, replaced), after hard-linking the previous
   // one into PATH.seg/ as the segment of its write index: nothing written
@@ -415,6 +470,7 @@ void write_results(const std::string& path, bool exists, const std::string& job_
     h5::write_attribute(file, "dt", dt);
     write_slips(file, slips);
     write_failed(file, failed);
+    write_trajectories(file, trajectories);
     if (!new_results.empty()) {
       Handle results = h5::open_group(file, "results");
       append_rows(results, new_results, result_columns);

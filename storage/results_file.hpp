@@ -19,11 +19,16 @@ constexpr const char* kResultsFormat = "slipfork-results";
 // Version 3: each write is a new small file, the older ones segments in
 // PATH.seg/ (docs/files.md); versions 1 and 2 are read, and continued
 // with the old file kept whole as the base segment.
-constexpr int kResultsFormatVersion = 3;
+// Version 4: campaigns. Rows, slips and failed tasks carry the index of their
+// trajectory in /trajectories (variant, seed, file, dt); earlier files hold
+// one trajectory, index 0.
+constexpr int kResultsFormatVersion = 4;
 
 struct ResultsContent {
   std::string job_text, job_origin;  // the latest version of the job
-  double dt = 0;                     // the trajectory's time step
+  double dt = 0;                     // the first trajectory's time step
+  // Files before campaigns: one, with seed -1 (not recorded) and no file.
+  std::vector<TrajectoryRecord> trajectories;
   std::vector<SlipRecord> slips;
   std::vector<ReplicaResult> results;
   std::vector<RelaxResult> relaxations;
@@ -34,8 +39,10 @@ struct ResultsContent {
 ResultsContent read_results(const std::string& path);
 // Creates the file, or rewrites it with `slips` and `failed` replaced and
 // `new_results` and `new_relaxations` appended (atomically either way).
+// `trajectories` (not empty) replaces the stored list; the file's `dt` is the first one's.
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
-                   double dt, const std::vector<SlipRecord>& slips, const std::vector<ReplicaResult>& new_results,
-                   const std::vector<RelaxResult>& new_relaxations, const std::vector<FailedTask>& failed);
+                   const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
+                   const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
+                   const std::vector<FailedTask>& failed);
 
 }  // namespace slipfork

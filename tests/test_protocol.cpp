@@ -443,14 +443,14 @@ TEST_CASE("a sweep prints its size before it starts, and --dry-run creates nothi
 TEST_CASE("failure messages and provenance round-trip through the results file, newlines and all", "[protocol]") {
   const fs::path dir = scratch_dir("protocol_messages");
   const std::string path = (dir / "r.h5").string();
-  const std::vector<FailedTask> failed{{1, 100, "first line\nsecond line, with a comma\n"}, {2, 200, ""}, {3, 300, "\n\n"}};
+  const std::vector<FailedTask> failed{{0, 1, 100, "first line\nsecond line, with a comma\n"}, {0, 2, 200, ""}, {0, 3, 300, "\n\n"}};
   ReplicaResult a, b;
   a.slip = 1, a.fork_step = 100, a.computed_by = "slipfork 0.1.0 on node-a";
   b.slip = 1, b.fork_step = 104, b.computed_by = "slipfork 0.1.0 on node-b\n(a host name is text too)";
   RelaxResult relax;
   relax.slip = 1, relax.fork_step = 100, relax.lag = {0.0, 0.05}, relax.C = {1.0, 0.5}, relax.computed_by = a.computed_by;
-  write_results(path, false, "job", "origin", 0.005, {}, {a}, {}, failed);
-  write_results(path, true, "job", "origin", 0.005, {}, {b, ReplicaResult{}}, {relax}, failed);
+  write_results(path, false, "job", "origin", {{"", 1, "traj.h5", 0.005}}, {}, {a}, {}, failed);
+  write_results(path, true, "job", "origin", {{"", 1, "traj.h5", 0.005}}, {}, {b, ReplicaResult{}}, {relax}, failed);
   const ResultsContent c = read_results(path);
   REQUIRE(c.failed.size() == failed.size());
   for (std::size_t k = 0; k < failed.size(); ++k) CHECK(c.failed[k].message == failed[k].message);
@@ -482,7 +482,7 @@ TEST_CASE("a resumed sweep matches stored replicas whose omegas differ by an ulp
   // the same results as another C library would have keyed them: every omega one ulp up
   for (auto& r : c.results) r.pulse.omega = std::nextafter(r.pulse.omega, 1e300);
   fs::remove(path);
-  write_results(path, false, c.job_text, c.job_origin, c.dt, c.slips, c.results, c.relaxations, c.failed);
+  write_results(path, false, c.job_text, c.job_origin, c.trajectories, c.slips, c.results, c.relaxations, c.failed);
   const std::string table = slipfork_in(dir, "table results.h5").out;
   const Outcome again = sweep_in(dir);
   INFO(again.err);

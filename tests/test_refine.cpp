@@ -184,7 +184,7 @@ TEST_CASE("a refined sweep resumed from any stored prefix, or killed and resumed
       fs::copy(base / "whole" / "traj.h5.seg", dir / "traj.h5.seg", fs::copy_options::recursive);
       write_text(dir / "job.toml", job.text());
       const std::vector<ReplicaResult> prefix(rows.begin(), rows.begin() + static_cast<std::ptrdiff_t>(cut));
-      write_results((dir / "results.h5").string(), false, whole.content.job_text, whole.content.job_origin, whole.content.dt,
+      write_results((dir / "results.h5").string(), false, whole.content.job_text, whole.content.job_origin, whole.content.trajectories,
                     whole.content.slips, prefix, {}, {});
       check_resumed_equals(dir, cut % 2 == 0 ? 0 : 2, whole);
     }

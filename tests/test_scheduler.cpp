@@ -31,7 +31,7 @@ SweepJob scheduler_job(const std::string& forks_extra = "", const std::string& p
 }
 
 SlipRecord slip_at(std::int64_t index, double t_start, double size) {
-  return {index, t_start, t_start + 1.0, size, t_start - 4.0};
+  return {0, index, t_start, t_start + 1.0, size, t_start - 4.0};
 }
 
 // A made-up response that crosses beta size once in each curve's window, at

@@ -158,7 +158,7 @@ TEST_CASE("a version-1 file is read as it is and resumed bit for bit, also from 
 TEST_CASE("results writes are segments: every row read back, an uncommitted link ignored, a damaged segment refused", "[segments]") {
   const fs::path dir = scratch_dir("segments_results");
   const std::string path = (dir / "results.h5").string();
-  const std::vector<SlipRecord> slips{{0, 1.0, 2.0, 0.1, NAN}};
+  const std::vector<SlipRecord> slips{{0, 0, 1.0, 2.0, 0.1, NAN}};
   std::vector<ReplicaResult> all;
   for (int task = 0; task < 5; ++task) {
     std::vector<ReplicaResult> rows(3);
@@ -169,7 +169,7 @@ TEST_CASE("results writes are segments: every row read back, an uncommitted link
       rows[k].layers = {{0, 1e-3 * task}, {1, 2e-3 * k}};
       rows[k].computed_by = "host " + std::to_string(task);
     }
-    write_results(path, task > 0, "[job]\n", "job.toml", 0.005, slips, rows, {}, {});
+    write_results(path, task > 0, "[job]\n", "job.toml", {{"", 1, "traj.h5", 0.005}}, slips, rows, {}, {});
     all.insert(all.end(), rows.begin(), rows.end());
   }
   auto same = [&all](const ResultsContent& c) {

@@ -354,12 +354,12 @@ const std::vector<WriteUnderTest>& results_writes() {
     const fs::path dir = scratch() / "results";
     auto write = [](int w) {
       return [w](const fs::path& at) {
-        std::vector<SlipRecord> slips{{1, 10.0, 11.0, 0.1, NAN}};
-        if (w == 2) slips.push_back({2, 30.0, 31.5, 0.2, 25.0});
+        std::vector<SlipRecord> slips{{0, 1, 10.0, 11.0, 0.1, NAN}};
+        if (w == 2) slips.push_back({0, 2, 30.0, 31.5, 0.2, 25.0});
         std::vector<FailedTask> failed;
-        if (w >= 1) failed.push_back({1, 7, "a task failed\nwith this message"});
+        if (w >= 1) failed.push_back({0, 1, 7, "a task failed\nwith this message"});
         write_results((at / "results.h5").string(), w > 0, "[job]\nwrite = " + std::to_string(w) + "\n", "job.toml",
-                      0.005, slips, task_rows(w), {}, failed);
+                      {{"", 1, "traj.h5", 0.005}}, slips, task_rows(w), {}, failed);
       };
     };
     std::vector<fs::path> states;
