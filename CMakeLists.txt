@@ -60,6 +60,7 @@ slipfork_layer(analysis SEES base LINKS slipfork_base PkgConfig::FFTW3
   analysis/correlation.cpp
   analysis/spectrum.cpp
   analysis/resonance.cpp
+  analysis/ensemble.cpp
 )
 
 slipfork_layer(engine SEES base LINKS slipfork_base tomlplusplus::tomlplusplus Eigen3::Eigen

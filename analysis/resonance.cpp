@@ -1,5 +1,7 @@
 #include "analysis/resonance.hpp"
 
+#include "analysis/splitmix.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -12,24 +14,6 @@ namespace {
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 constexpr int bootstrap_resamples = 400;
 constexpr std::uint64_t bootstrap_seed = 0x736c6970666f726bULL;  // "slipfork"
-
-// splitmix64 (Steele, Lea, Flood 2014): fixed integer arithmetic, so the same draws everywhere,
-// unlike std:: distributions whose algorithms differ between standard libraries.
-class SplitMix64 {
- public:
-  explicit SplitMix64(std::uint64_t seed) : state_(seed) {}
-  std::uint64_t next() {
-    std::uint64_t z = (state_ += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  }
-  // Uniform in [0, n); the modulo bias, below n / 2^64, is far beneath anything a bootstrap sees.
-  std::size_t below(std::size_t n) { return static_cast<std::size_t>(next() % n); }
-
- private:
-  std::uint64_t state_;
-};
 
 void validate(const std::vector<double>& omegas, const std::vector<std::vector<double>>& responses) {
   for (std::size_t w = 0; w < omegas.size(); ++w) {

@@ -98,14 +98,19 @@ int main(int argc, char** argv) {
                         "first: the earliest fork reaching the threshold (the paper's definition); stay: the earliest "
                         "from which it stays above up to t_s (default: the job's reduce.rule, first)");
   table_cmd->add_flag("--curves", table.curves, "print the response curves: slip,kind,shape,alpha,omega,t,dx,response");
+  table_cmd->add_flag("--ensemble", table.ensemble,
+                      "over a campaign's seeds: variant,kind,shape,alpha,omega,seeds,slips,slips_with_dt_a,dt_a,ci95_low,ci95_high");
   table_cmd->add_flag("--profiles", table.profiles, "print the layer profiles: slip,kind,shape,alpha,omega,t,z,dx,response");
 
-  std::string resonance_path;
-  bool resonance_curve = false;
+  ResonanceOptions resonance;
   auto* resonance_cmd = app.add_subcommand(
       "resonance", "the triggering frequency per slip, kind, shape and alpha: CSV slip,kind,shape,alpha,omega_tr,omega_tr_err,...");
-  resonance_cmd->add_option("results", resonance_path, "results file")->required();
-  resonance_cmd->add_flag("--curve", resonance_curve, "print the response averaged over forks: slip,kind,shape,alpha,omega,mean_response,sem,forks");
+  resonance_cmd->add_option("results", resonance.path, "results file")->required();
+  resonance_cmd->add_flag("--ensemble", resonance.ensemble,
+                          "over a campaign's seeds: variant,kind,shape,alpha,seeds,slips,omega_tr,omega_tr_sem,ci95_low,ci95_high");
+  resonance_cmd->add_flag("--per-seed", resonance.per_seed,
+                          "with --ensemble, each seed's omega_tr: variant,seed,kind,shape,alpha,slips,forks,omega_tr,omega_tr_err,note");
+  resonance_cmd->add_flag("--curve", resonance.curve, "print the response averaged over forks: slip,kind,shape,alpha,omega,mean_response,sem,forks");
 
   std::string spectra_path;
   std::optional<double> spectra_omega;
@@ -151,7 +156,7 @@ int main(int argc, char** argv) {
       return sweep_command(job_path, std::cout, sweep_dry_run,
                            parse_replica_mode(sweep_replicas, "--replicas") == ReplicaMode::Solo);
     if (*table_cmd) return table_command(table, std::cout);
-    if (*resonance_cmd) return resonance_command(resonance_path, resonance_curve, std::cout);
+    if (*resonance_cmd) return resonance_command(resonance, std::cout);
     if (*spectra_cmd) return spectra_command(spectra_path, spectra_omega, std::cout);
     if (*status_cmd) return status_command(status_path, std::cout);
     if (*relax_cmd) return relax_command(relax, std::cout);

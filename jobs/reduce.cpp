@@ -11,6 +11,7 @@
 #include <tuple>
 #include <vector>
 
+#include "analysis/ensemble.hpp"
 #include "analysis/resonance.hpp"
 #include "analysis/spectrum.hpp"
 #include "jobs/choices.hpp"
@@ -20,9 +21,10 @@
 namespace slipfork {
 namespace {
 
-std::map<std::int64_t, SlipRecord> slips_by_index(const ResultsContent& c) {
-  std::map<std::int64_t, SlipRecord> slips;
-  for (const auto& s : c.slips) slips[s.index] = s;
+// By trajectory and index in its catalogue.
+std::map<std::pair<std::int64_t, std::int64_t>, SlipRecord> slips_by_index(const ResultsContent& c) {
+  std::map<std::pair<std::int64_t, std::int64_t>, SlipRecord> slips;
+  for (const auto& s : c.slips) slips[{s.trajectory, s.index}] = s;
   return slips;
 }
 
@@ -33,7 +35,7 @@ std::map<CurveKey, std::map<double, const ReplicaResult*>> curves_before_slips(c
   const auto slips = slips_by_index(c);
   std::map<CurveKey, std::map<double, const ReplicaResult*>> curves;
   for (const auto& r : c.results)
-    if (r.t <= slips.at(r.slip).t_start) curves[curve_of(r)][r.t] = &r;
+    if (r.t <= slips.at({r.trajectory, r.slip}).t_start) curves[curve_of(r)][r.t] = &r;
   return curves;
 }
 
@@ -52,7 +54,7 @@ ResultsContent of_trajectory(const ResultsContent& c, std::int64_t trajectory) {
   out.job_text = c.job_text;
   out.job_origin = c.job_origin;
   out.dt = c.trajectories.at(static_cast<std::size_t>(trajectory)).dt;
-  out.trajectories = {c.trajectories.at(static_cast<std::size_t>(trajectory))};
+  out.trajectories = c.trajectories;  // indexed by the rows' trajectory
   const auto mine = [trajectory](const auto& item) { return item.trajectory == trajectory; };
   std::copy_if(c.slips.begin(), c.slips.end(), std::back_inserter(out.slips), mine);
   std::copy_if(c.results.begin(), c.results.end(), std::back_inserter(out.results), mine);
@@ -99,14 +101,19 @@ std::string number(const std::optional<double>& v) {
 
 namespace {
 
-void write_advance_table_of(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
+struct AdvanceRow {
+  std::optional<double> dt_a;
+  std::string note;
+};
+
+// Every line of the advance-time table, in its order: each curve's dt_a; a
+// slip with no fork time in its window has no curve, only a note.
+std::map<CurveKey, AdvanceRow> advance_rows(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule) {
   const auto slips = slips_by_index(c);
-  out << "slip,t_s,size,kind,shape,alpha,omega,dt_a,note\n";
-  char line[512];
-  // rows in table order; a slip with no fork time in its window has no curve, only this note
-  std::map<CurveKey, std::string> rows;
+  std::map<CurveKey, AdvanceRow> rows;
   for (const auto& s : c.slips) {
-    if (!fork_steps(job, s.t_start, s.window_start, c.dt).empty()) continue;
+    if (!fork_steps(job, s.t_start, s.window_start, c.trajectories.at(static_cast<std::size_t>(s.trajectory)).dt).empty())
+      continue;
     const std::string note = std::isfinite(s.window_start)
                                  ? "no fork time in the window (" + number(s.t_start - s.window_start) +
                                        " long; forks.spacing " + number(job.spacing) + ")"
@@ -114,26 +121,31 @@ void write_advance_table_of(const ResultsContent& c, const SweepJob& job, double
     for (const PulseKind kind : job.kinds)
       for (const PulseShape shape : job.shapes)
         for (const double alpha : job.alphas)
-          for (const double omega : job.omegas) {
-            std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,,%s\n", static_cast<long long>(s.index),
-                          s.t_start, s.size, names(kind, shape).c_str(), alpha, omega, note.c_str());
-            rows[CurveKey{s.trajectory, s.index, kind, shape, alpha, omega}] = line;
-          }
+          for (const double omega : job.omegas) rows[CurveKey{s.trajectory, s.index, kind, shape, alpha, omega}] = {std::nullopt, note};
   }
   for (const auto& [key, curve] : curves_before_slips(c)) {
-    const SlipRecord& s = slips.at(key.slip);
+    const SlipRecord& s = slips.at({key.trajectory, key.slip});
     std::vector<double> t, dx;
     for (const auto& [time, r] : curve) {
       t.push_back(time);
       dx.push_back(r->dx_top);
     }
     const AdvanceTime a = advance_time(t, dx, s.t_start, beta * s.size, rule);
-    const std::string note = a.lower_bound ? a.note + " (dt_a >= " + number(a.lower_bound) + ")" : a.note;
-    std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,%s,%s\n", static_cast<long long>(key.slip), s.t_start, s.size,
-                  names(key.kind, key.shape).c_str(), key.alpha, key.omega, number(a.dt_a).c_str(), note.c_str());
-    rows[key] = line;
+    rows[key] = {a.dt_a, a.lower_bound ? a.note + " (dt_a >= " + number(a.lower_bound) + ")" : a.note};
   }
-  for (const auto& [key, row] : rows) out << row;
+  return rows;
+}
+
+void write_advance_table_of(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
+  const auto slips = slips_by_index(c);
+  out << "slip,t_s,size,kind,shape,alpha,omega,dt_a,note\n";
+  char line[512];
+  for (const auto& [key, row] : advance_rows(c, job, beta, rule)) {
+    const SlipRecord& s = slips.at({key.trajectory, key.slip});
+    std::snprintf(line, sizeof line, "%lld,%.10g,%.10g,%s,%.10g,%.10g,%s,%s\n", static_cast<long long>(key.slip), s.t_start,
+                  s.size, names(key.kind, key.shape).c_str(), key.alpha, key.omega, number(row.dt_a).c_str(), row.note.c_str());
+    out << line;
+  }
 }
 
 void write_curves_of(const ResultsContent& c, std::ostream& out) {
@@ -169,12 +181,20 @@ void write_curves(const ResultsContent& c, std::ostream& out) { per_trajectory(c
 
 void write_profiles(const ResultsContent& c, std::ostream& out) { per_trajectory(c, is_campaign(c), out, write_profiles_of); }
 
+namespace {
+void write_ensemble_table(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out);
+}  // namespace
+
 int table_command(const TableOptions& o, std::ostream& out) {
   if (o.beta && !(*o.beta > 0 && *o.beta <= 1)) throw InputError("--beta must be in (0, 1]");
   const AdvanceRule asked_rule = o.rule ? parse_rule(*o.rule, "--rule") : AdvanceRule::First;
   if (o.curves && o.profiles) throw InputError("--curves and --profiles exclude each other");
+  if (o.ensemble && (o.curves || o.profiles)) throw InputError("--ensemble excludes --curves and --profiles");
   const ResultsContent c = read_results(o.path);
-  if (o.curves) {
+  if (o.ensemble) {
+    const SweepJob job = parse_job(c.job_text, c.job_origin);
+    write_ensemble_table(c, job, o.beta.value_or(job.beta), o.rule ? asked_rule : job.rule, out);
+  } else if (o.curves) {
     write_curves(c, out);
   } else if (o.profiles) {
     write_profiles(c, out);
@@ -218,7 +238,9 @@ int status_command(const std::string& path, std::ostream& out) {
   out << "job: " << c.job_origin << "\n";
   if (job.campaign) out << "trajectories (variants x seeds): " << c.trajectories.size() << "\n";
   out
-      << "slips selected: " << c.slips.size() << (job.count > 0 ? " of " + std::to_string(job.count) : std::string()) << "\n"
+      << "slips selected: " << c.slips.size()
+      << (job.count > 0 ? " of " + std::to_string(job.count * static_cast<std::int64_t>(job.trajectories.size())) : std::string())
+      << "\n"
       << "tasks (fork times) done: " << forks_done << " of " << expected_tasks << " for the selected slips\n"
       << "replicas done: " << c.results.size() + c.relaxations.size() - refined << " of " << expected_tasks * per_fork
       << (c.relaxations.empty() ? "" : " (" + std::to_string(c.relaxations.size()) + " relaxation)") << "\n";
@@ -299,10 +321,130 @@ void write_spectra_of(const ResultsContent& c, std::optional<double> omega, std:
   }
 }
 
+// A campaign's trajectories by variant, in the job's order: the first
+// trajectory index of each variant, and every index of it.
+std::map<std::int64_t, std::vector<std::int64_t>> trajectories_by_variant(const ResultsContent& c) {
+  std::map<std::string, std::int64_t> first;
+  std::map<std::int64_t, std::vector<std::int64_t>> out;
+  for (std::size_t k = 0; k < c.trajectories.size(); ++k) {
+    const auto [it, added] = first.emplace(c.trajectories[k].variant, static_cast<std::int64_t>(k));
+    out[it->second].push_back(static_cast<std::int64_t>(k));
+  }
+  return out;
+}
+
+std::string interval_fields(const OverSeeds& e) {
+  const auto value = [](double v) { return std::isfinite(v) ? number(v) : std::string(); };
+  return value(e.mean) + "," + value(e.sem) + "," + value(e.ci95_low) + "," + value(e.ci95_high);
+}
+
+void write_ensemble_resonance(const ResultsContent& c, bool per_seed, std::ostream& out) {
+  // (trajectory, kind, shape, alpha) -> (slip, fork time) -> omega -> response
+  using Group = std::tuple<std::int64_t, PulseKind, PulseShape, double>;
+  std::map<Group, std::map<std::pair<std::int64_t, double>, std::map<double, double>>> groups;
+  for (const auto& [key, by_time] : curves_before_slips(c))
+    for (const auto& [t, r] : by_time) groups[{key.trajectory, key.kind, key.shape, key.alpha}][{key.slip, t}][key.omega] = r->response;
+  struct Estimate {
+    std::size_t slips = 0, forks = 0;
+    Resonance r;
+  };
+  std::map<Group, Estimate> estimates;
+  for (const auto& [group, by_fork] : groups) {
+    std::set<double> grid;
+    std::set<std::int64_t> slips;
+    for (const auto& [fork, by_omega] : by_fork) {
+      slips.insert(fork.first);
+      for (const auto& [omega, response] : by_omega) grid.insert(omega);
+    }
+    const std::vector<double> omegas(grid.begin(), grid.end());
+    std::vector<std::vector<double>> responses;
+    for (const auto& [fork, by_omega] : by_fork) {
+      std::vector<double> row;
+      for (const double omega : omegas) row.push_back(by_omega.count(omega) ? by_omega.at(omega) : NAN);
+      responses.push_back(std::move(row));
+    }
+    estimates[group] = {slips.size(), responses.size(), estimate_resonance(omegas, responses)};
+  }
+  std::ostringstream rows;
+  char line[512];
+  if (per_seed) {
+    rows << "variant,seed,kind,shape,alpha,slips,forks,omega_tr,omega_tr_err,note\n";
+    for (const auto& [group, e] : estimates) {
+      const auto& [trajectory, kind, shape, alpha] = group;
+      const TrajectoryRecord& t = c.trajectories.at(static_cast<std::size_t>(trajectory));
+      std::snprintf(line, sizeof line, "%s,%lld,%s,%.10g,%zu,%zu,%s,%s,%s\n", t.variant.c_str(), static_cast<long long>(t.seed),
+                    names(kind, shape).c_str(), alpha, e.slips, e.forks, number(e.r.omega_tr).c_str(),
+                    number(e.r.omega_tr_err).c_str(), e.r.note.c_str());
+      rows << line;
+    }
+    out << rows.str();
+    return;
+  }
+  rows << "variant,kind,shape,alpha,seeds,slips,omega_tr,omega_tr_sem,ci95_low,ci95_high\n";
+  // (first trajectory of the variant, kind, shape, alpha) -> one omega_tr per seed (NaN: none)
+  std::map<Group, std::pair<std::vector<std::vector<double>>, std::size_t>> by_variant;
+  for (const auto& [first, members] : trajectories_by_variant(c))
+    for (const std::int64_t trajectory : members)
+      for (const auto& [group, e] : estimates) {
+        const auto& [tr, kind, shape, alpha] = group;
+        if (tr != trajectory) continue;
+        auto& [values, slips] = by_variant[{first, kind, shape, alpha}];
+        values.push_back({e.r.omega_tr.value_or(NAN)});
+        slips += e.slips;
+      }
+  for (const auto& [key, entry] : by_variant) {
+    const auto& [first, kind, shape, alpha] = key;
+    const OverSeeds e = over_seeds(entry.first);
+    std::snprintf(line, sizeof line, "%s,%s,%.10g,%zu,%zu,%s\n", c.trajectories.at(static_cast<std::size_t>(first)).variant.c_str(),
+                  names(kind, shape).c_str(), alpha, e.seeds, entry.second, interval_fields(e).c_str());
+    rows << line;
+  }
+  out << rows.str();
+}
+
+void write_ensemble_table(const ResultsContent& c, const SweepJob& job, double beta, AdvanceRule rule, std::ostream& out) {
+  // (first trajectory of the variant, kind, shape, alpha, omega) -> trajectory -> dt_a per slip (NaN: none)
+  using Line = std::tuple<std::int64_t, PulseKind, PulseShape, double, double>;
+  std::map<std::int64_t, std::int64_t> variant_of;
+  for (const auto& [first, members] : trajectories_by_variant(c))
+    for (const std::int64_t t : members) variant_of[t] = first;
+  std::map<Line, std::map<std::int64_t, std::vector<double>>> lines;
+  for (const auto& [key, row] : advance_rows(c, job, beta, rule))
+    lines[{variant_of.at(key.trajectory), key.kind, key.shape, key.alpha, key.omega}][key.trajectory].push_back(
+        row.dt_a.value_or(NAN));
+  std::ostringstream rows;
+  rows << "variant,kind,shape,alpha,omega,seeds,slips,slips_with_dt_a,dt_a,ci95_low,ci95_high\n";
+  char line[512];
+  for (const auto& [key, per_trajectory] : lines) {
+    const auto& [first, kind, shape, alpha, omega] = key;
+    std::vector<std::vector<double>> per_seed;
+    std::size_t slips = 0;
+    for (const auto& [trajectory, values] : per_trajectory) {
+      per_seed.push_back(values);
+      slips += values.size();
+    }
+    const OverSeeds e = over_seeds(per_seed);
+    const auto value = [](double v) { return std::isfinite(v) ? number(v) : std::string(); };
+    std::snprintf(line, sizeof line, "%s,%s,%.10g,%.10g,%zu,%zu,%zu,%s,%s,%s\n",
+                  c.trajectories.at(static_cast<std::size_t>(first)).variant.c_str(), names(kind, shape).c_str(), alpha, omega,
+                  per_trajectory.size(), slips, e.values, value(e.mean).c_str(), value(e.ci95_low).c_str(),
+                  value(e.ci95_high).c_str());
+    rows << line;
+  }
+  out << rows.str();
+}
+
 }  // namespace
 
-int resonance_command(const std::string& path, bool curve, std::ostream& out) {
-  const ResultsContent c = read_results(path);
+int resonance_command(const ResonanceOptions& o, std::ostream& out) {
+  if (o.per_seed && !o.ensemble) throw InputError("--per-seed needs --ensemble");
+  if (o.curve && o.ensemble) throw InputError("--curve and --ensemble exclude each other");
+  const ResultsContent c = read_results(o.path);
+  if (o.ensemble) {
+    write_ensemble_resonance(c, o.per_seed, out);
+    return 0;
+  }
+  const bool curve = o.curve;
   per_trajectory(c, is_campaign(c), out, [curve](const ResultsContent& part, std::ostream& o) { write_resonance_of(part, curve, o); });
   return 0;
 }

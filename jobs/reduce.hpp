@@ -27,6 +27,10 @@ struct TableOptions {
   std::optional<double> beta;       // default: the job's reduce.beta
   std::optional<std::string> rule;  // first or stay; default: the job's reduce.rule
   bool curves = false, profiles = false;
+  // variant,kind,shape,alpha,omega,seeds,slips,slips_with_dt_a,dt_a,ci95_low,ci95_high:
+  // dt_a the mean over the slips of every seed that have one, its interval
+  // from the bootstrap over seeds (analysis/ensemble.hpp)
+  bool ensemble = false;
 };
 int table_command(const TableOptions& options, std::ostream& out);
 int status_command(const std::string& path, std::ostream& out);
@@ -34,7 +38,16 @@ int status_command(const std::string& path, std::ostream& out);
 // slip,kind,shape,alpha,omega_tr,omega_tr_err,peak_response,peak_to_background,peak_omega,forks,note
 // (--curve: slip,kind,shape,alpha,omega,mean_response,sem,forks), over the
 // forks before each slip.
-int resonance_command(const std::string& path, bool curve, std::ostream& out);
+// ensemble: variant,kind,shape,alpha,seeds,slips,omega_tr,omega_tr_sem,ci95_low,ci95_high,
+// each seed's omega_tr from the responses before all its slips (the forks of
+// every slip averaged together), then their mean over the seeds that have one,
+// its standard error and its bootstrap interval over seeds; with per_seed
+// instead each seed's own: variant,seed,kind,shape,alpha,slips,forks,omega_tr,omega_tr_err,note.
+struct ResonanceOptions {
+  std::string path;
+  bool curve = false, ensemble = false, per_seed = false;
+};
+int resonance_command(const ResonanceOptions& options, std::ostream& out);
 // slip,t,omega,psd: the PSD of every relaxation replica (at one omega when given).
 int spectra_command(const std::string& path, std::optional<double> omega, std::ostream& out);
 
