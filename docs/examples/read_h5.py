@@ -24,19 +24,23 @@ trajectory (root attribute format = "slipfork-trajectory", format_version = 2; 1
               grain arrays x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, image_x,
               image_y, ...; plate = [X, Z, V_X, V_Z, F_X, F_Z, X_a(0), build_X, build_Z];
               attributes step, checksum
-results (root attribute format = "slipfork-results", format_version = 3; 1 and 2 are read too)
+results (root attribute format = "slipfork-results", format_version = 4; 1 to 3 are read too)
   results.h5 holds the rows of the newest write (and the whole /slips and /failed); the rows
   of every earlier write are in results.h5.seg/NNNNNNNNNNNN.h5 (a former results.h5, same
   layout), numbered by write: the committed ones are numbered below results.h5's write_index
   and carry its results_id (or are named by its base_segment: a whole version-1/2 file);
   read_results below gathers them.
   attributes  job (the job file's text), job_origin, dt, write_index, results_id
-  /results    one row per perturbed replica: slip, fork_step, t (fork time), kind, shape,
-              alpha, omega, tau, k, dx_top, dz_top, response, norm, layer_count
+  /results    one row per perturbed replica: trajectory, slip, fork_step, t (fork time), kind,
+              shape, alpha, omega, tau, k, dx_top, dz_top, response, norm, layer_count
   /layers     z, dx: the layer profiles of the rows, layer_count values per row, in row order
-  /relaxations slip, fork_step, t, window, every, lag_count; lag, C flattened likewise
-  /slips      index, t_start, t_end, size, window_start
-  /failed     slip, fork_step; attribute messages (the messages concatenated) and dataset
+  /relaxations trajectory, slip, fork_step, t, window, every, lag_count; lag, C flattened likewise
+  /slips      trajectory, index, t_start, t_end, size, window_start
+  /trajectories  seed, dt, and the strings variant and file (stored as /failed's messages):
+              entry n describes the rows whose trajectory is n (a campaign's variant x seed;
+              one entry otherwise). Files before format 4 have no trajectory columns: one
+              trajectory, 0
+  /failed     trajectory, slip, fork_step; attribute messages (the messages concatenated) and dataset
               messages_length (their lengths: any text, newlines included)
   /provenance attribute computed_by and dataset computed_by_length: the strings "slipfork
               VERSION on HOST"; /results/provenance and /relaxations/provenance index them per
