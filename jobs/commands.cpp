@@ -83,6 +83,7 @@ int run_command(const RunOptions& options) {
     return kExitUnphysical;
   }
   progress.finish(engine.time(), engine.step_count());
+  if (options.compact) TrajectoryFile::compact(options.out);  // a finished run is one file
   std::fprintf(stderr, "reached t = %g; %s\n", engine.time(), options.out.c_str());
   return 0;
 }

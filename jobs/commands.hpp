@@ -22,6 +22,9 @@ struct RunOptions {
   std::optional<std::int64_t> series_every;  // steps
   // A LAMMPS data file to start a new trajectory from (jobs/driver.hpp).
   std::string from_data{};
+  // Gather the file's segments into it at the end (one file); off only to
+  // look at the segments themselves (tests).
+  bool compact = true;
 };
 int run_command(const RunOptions& options);
 

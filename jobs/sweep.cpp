@@ -160,6 +160,13 @@ class Master {
     }
     for (int r = 1; r < ranks_; ++r) MPI_Send(nullptr, 0, MPI_DOUBLE, r, kStop, MPI_COMM_WORLD);
     progress();
+    // a finished sweep leaves one file per trajectory and one results file
+    for (const auto& spec : job_.trajectories) {
+      if (!exists(spec.file)) continue;
+      const FileLock lock(spec.file);
+      TrajectoryFile::compact(spec.file);
+    }
+    compact_results(job_.results);
     return 0;
   }
 

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <filesystem>
 #include <cstring>
 #include <new>
 #include <stdexcept>
@@ -435,6 +436,14 @@ void keep_as_segment(const std::string& path, const std::string& dir, const std:
 }
 
 std::string segment_dir(const std::string& path) { return path + ".seg"; }
+
+void remove_segments(const std::string& path) {
+  std::error_code error;
+  std::filesystem::remove_all(segment_dir(path), error);
+  if (error) std::fprintf(stderr, "%s: warning: cannot remove %s (%s); its files are no longer read\n", path.c_str(),
+                          segment_dir(path).c_str(), error.message().c_str());
+  else sync_directory_of(path);
+}
 
 std::vector<std::int64_t> numbered_files(const std::string& dir, const std::string& prefix) {
   std::vector<std::int64_t> out;

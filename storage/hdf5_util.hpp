@@ -96,6 +96,10 @@ std::string failure_cause(int saved_errno, const std::string& path);
 
 // The folder of a file's segments: PATH.seg (trajectory and results files).
 std::string segment_dir(const std::string& path);
+// Removes PATH.seg/ once PATH holds everything (after a compaction), and
+// syncs the directory; a failure is only reported: the folder's files are
+// then foreign to PATH and ignored by its readers.
+void remove_segments(const std::string& path);
 // The numbers N of the files PREFIX + N (12 digits) + ".h5" in `dir`,
 // ascending; none when the folder does not exist.
 std::vector<std::int64_t> numbered_files(const std::string& dir, const std::string& prefix);

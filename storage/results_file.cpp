@@ -25,6 +25,10 @@ using h5::Handle;
 // chunks, so a file is not mostly empty chunk space.
 constexpr hsize_t kChunk = 256;
 
+// A write after this many segments gathers every row into one file instead,
+// so a running job's results are at most this many files.
+constexpr std::int64_t kCompactAfter = 64;
+
 // How a column is stored: enums as int32, the others as they are.
 template <class T>
 using Stored = std::conditional_t<std::is_enum_v<T>, std::int32_t, T>;
@@ -416,39 +420,16 @@ ResultsContent read_results(const std::string& path) {
   return c;
 }
 
-void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
-                   const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
-                   const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
-                   const std::vector<FailedTask>& failed) {
+namespace {
+
+// One results file: its identity (write index, id, base segment), the job and
+// its tables, and `rows` and `relaxations` as the rows of this write.
+void write_results_file(const std::string& path, std::int64_t index, std::uint64_t id, const std::string& base,
+                        const std::string& job_text, const std::string& job_origin,
+                        const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
+                        const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
+                        const std::vector<FailedTask>& failed) {
   const double dt = trajectories.empty() ? 0.0 : trajectories.front().dt;
-  // Each write makes a new small file with the rows of this write (and the
-  // slips, failed tasks and job, replaced), after hard-linking the previous
-  // one into PATH.seg/ as the segment of its write index: nothing written
-  // before is copied, and the rename of the new file commits (docs/files.md).
-  std::int64_t index = 0;
-  std::string base;
-  std::uint64_t id = 0;
-  if (exists) {
-    MainInfo info;
-    {
-      h5::QuietErrors quiet;
-      Handle old = open_hdf5(path);
-      try {
-        info = main_info(old);
-      } catch (const h5::Error& e) {
-        throw InputError(path + ": not slipfork sweep results (" + e.what() + ")");
-      }
-    }
-    const std::string name = segment_name(info.index);
-    h5::keep_as_segment(path, h5::segment_dir(path), name);
-    index = info.index + 1;
-    base = info.version < 3 ? name : info.base;
-    id = info.id != 0 ? info.id : new_results_id();
-  } else {
-    std::error_code ignored;
-    std::filesystem::remove_all(h5::segment_dir(path), ignored);  // another results file's segments
-    id = new_results_id();
-  }
   h5::write_atomically(path, false, [&](hid_t file) {
     h5::write_string_attribute(file, "format", kResultsFormat);
     h5::write_string_attribute(file, "code_version", code_version());
@@ -506,6 +487,68 @@ void write_results(const std::string& path, bool exists, const std::string& job_
       h5::append_vector(relax, "C", C);
     }
   });
+}
+
+// Every row in one new file, committed by its rename; its fresh results_id
+// and write index 0 make any segment left over from before foreign to it, so
+// a kill before the folder is removed loses nothing and doubles nothing.
+void compact(const std::string& path, const std::string& job_text, const std::string& job_origin,
+             const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
+             const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
+             const std::vector<FailedTask>& failed) {
+  ResultsContent all = read_results(path);
+  all.results.insert(all.results.end(), new_results.begin(), new_results.end());
+  all.relaxations.insert(all.relaxations.end(), new_relaxations.begin(), new_relaxations.end());
+  write_results_file(path, 0, new_results_id(), "", job_text, job_origin, trajectories, slips, all.results, all.relaxations,
+                     failed);
+  h5::remove_segments(path);
+}
+
+}  // namespace
+
+void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
+                   const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
+                   const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
+                   const std::vector<FailedTask>& failed) {
+  // Each write makes a new small file with the rows of this write (and the
+  // slips, failed tasks and job, replaced), after hard-linking the previous
+  // one into PATH.seg/ as the segment of its write index: nothing written
+  // before is copied, and the rename of the new file commits (docs/files.md).
+  std::int64_t index = 0;
+  std::string base;
+  std::uint64_t id = 0;
+  if (exists) {
+    MainInfo info;
+    {
+      h5::QuietErrors quiet;
+      Handle old = open_hdf5(path);
+      try {
+        info = main_info(old);
+      } catch (const h5::Error& e) {
+        throw InputError(path + ": not slipfork sweep results (" + e.what() + ")");
+      }
+    }
+    if (info.index + 1 >= kCompactAfter) {
+      compact(path, job_text, job_origin, trajectories, slips, new_results, new_relaxations, failed);
+      return;
+    }
+    const std::string name = segment_name(info.index);
+    h5::keep_as_segment(path, h5::segment_dir(path), name);
+    index = info.index + 1;
+    base = info.version < 3 ? name : info.base;
+    id = info.id != 0 ? info.id : new_results_id();
+  } else {
+    std::error_code ignored;
+    std::filesystem::remove_all(h5::segment_dir(path), ignored);  // another results file's segments
+    id = new_results_id();
+  }
+  write_results_file(path, index, id, base, job_text, job_origin, trajectories, slips, new_results, new_relaxations, failed);
+}
+
+void compact_results(const std::string& path) {
+  const ResultsContent c = read_results(path);
+  if (!std::filesystem::exists(h5::segment_dir(path))) return;
+  compact(path, c.job_text, c.job_origin, c.trajectories, c.slips, {}, {}, c.failed);
 }
 
 }  // namespace slipfork

@@ -40,9 +40,13 @@ ResultsContent read_results(const std::string& path);
 // Creates the file, or rewrites it with `slips` and `failed` replaced and
 // `new_results` and `new_relaxations` appended (atomically either way).
 // `trajectories` (not empty) replaces the stored list; the file's `dt` is the first one's.
+// After 63 segments a write gathers every row into one file (compact_results).
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
                    const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
                    const std::vector<FailedTask>& failed);
+// Gathers every segment's rows into PATH itself, one file, and removes
+// PATH.seg/ (a kill at any moment leaves either version, complete).
+void compact_results(const std::string& path);
 
 }  // namespace slipfork

@@ -43,6 +43,12 @@ constexpr const char* kBottomColumn = "Z_bottom";
 Handle open_file(const std::string& path) { return h5::open_read_only(path, "a slipfork trajectory"); }
 
 std::string segment_name(std::int64_t step) { return snapshot_name(step) + ".h5"; }
+
+// An append with this many segments gathers them into the main file
+// (TrajectoryFile::compact): a running trajectory is at most this many files.
+constexpr std::size_t kCompactAfter = 64;
+// Chunks of a compacted file's series: a long run's rows.
+constexpr hsize_t kSeriesChunk = 4096;
 std::string segment_path(const std::string& path, const std::string& name) { return h5::segment_dir(path) + "/" + name; }
 
 std::uint64_t fnv1a(std::uint64_t h, const void* data, std::size_t n) {
@@ -241,7 +247,32 @@ std::string TrajectoryFile::locate(std::int64_t step) const {
   throw DamagedSnapshot("no snapshot at step " + std::to_string(step));
 }
 
+std::uint64_t TrajectoryFile::current_id() const {
+  try {
+    Handle file = open_file(path_);
+    h5::QuietErrors quiet;
+    return main_info(file).id;
+  } catch (const std::exception&) {
+    return 0;
+  }
+}
+
+// A compaction (by the process driving the trajectory) replaces the main
+// file and removes the segments a reader may be about to open: a read that
+// fails while the trajectory's id changed is read again from the new file.
 DynamicState TrajectoryFile::snapshot(std::int64_t step) const {
+  for (int attempt = 0;; ++attempt) {
+    const std::uint64_t id = current_id();
+    try {
+      return snapshot_once(step);
+    } catch (const DamagedSnapshot&) {
+      if (attempt < 3 && current_id() != id) continue;
+      throw;
+    }
+  }
+}
+
+DynamicState TrajectoryFile::snapshot_once(std::int64_t step) const {
   const std::string where = locate(step);
   Handle file;
   if (where.empty()) {
@@ -300,6 +331,15 @@ SceneGeometry TrajectoryFile::intact_geometry() const {
 }
 
 Series TrajectoryFile::series() const {
+  for (int attempt = 0;; ++attempt) {
+    const std::uint64_t id = current_id();
+    bool complete = true;
+    Series rows = series_once(attempt < 3, complete);
+    if (complete || current_id() == id) return rows;
+  }
+}
+
+Series TrajectoryFile::series_once(bool may_retry, bool& complete) const {
   Handle file = open_file(path_);
   h5::QuietErrors quiet;
   const MainInfo info = main_info(file);
@@ -338,6 +378,8 @@ Series TrajectoryFile::series() const {
       Handle part = open_segment(path_, segment_name(seg), info);
       take(read_rows(part));
     } catch (const std::exception& e) {
+      complete = false;
+      if (may_retry && current_id() != info.id) return all;  // compacted meanwhile: read again
       std::fprintf(stderr, "%s: the series rows up to step %lld are damaged (%s); leaving them out\n", path_.c_str(),
                    static_cast<long long>(seg), e.what());
     }
@@ -371,6 +413,14 @@ void append_rows_and_snapshot(hid_t file, std::int64_t keep_until_step, const Se
   if (h5::exists(series, kBottomColumn)) {  // a file from before the column gets none: it reads as fixed
     if (keep < steps.size()) h5::truncate(series, kBottomColumn, keep);
     h5::append_vector(series, kBottomColumn, copy.Z_bottom);
+  }
+  if (H5Aexists(series, "checksum") > 0) {  // a compacted file's: over every row it now holds
+    H5Adelete(series, "checksum");
+    Series now;
+    now.step = h5::read_vector<std::int64_t>(series, "step");
+    for_each_series_column(now, [&series](const char* name, std::vector<double>& v) { v = h5::read_vector<double>(series, name); });
+    if (h5::exists(series, kBottomColumn)) now.Z_bottom = h5::read_vector<double>(series, kBottomColumn);
+    h5::write_attribute<std::uint64_t>(series, "checksum", series_checksum(now));
   }
   write_snapshot(h5::create_group(snapshots, snapshot_name(snapshot.step)), snapshot);
 }
@@ -480,12 +530,59 @@ void TrajectoryFile::append(const std::string& path, std::int64_t keep_until_ste
     remove_segments_after(path, keep_until_step);
   }
   const std::uint64_t id = info.id != 0 ? info.id : new_trajectory_id();
+  {
+    Handle old = open_file(path);
+    h5::write_atomically(path, false, [&](hid_t file) {
+      copy_root_attributes(old, file, {"format_version", "trajectory_id", "base_segment"});
+      if (H5Ocopy(old, "scene", file, "scene", H5P_DEFAULT, H5P_DEFAULT) < 0) throw h5::Error("HDF5: cannot copy the scene");
+      write_main_body(file, id, base, rows, snapshot, keep_until_step);
+    });
+  }
+  if (segment_steps(path).size() >= kCompactAfter) compact(path);
+}
+
+void TrajectoryFile::compact(const std::string& path) {
+  std::error_code ignored;
+  if (!std::filesystem::exists(h5::segment_dir(path), ignored)) return;  // one file already
+  const TrajectoryFile whole(path);
+  const Series rows = whole.series();
+  const std::vector<std::int64_t> steps = whole.snapshot_steps();
   Handle old = open_file(path);
+  const MainInfo info = main_info(old);
+  // A fresh id: the segments left behind by a kill before their folder is
+  // removed are then foreign to the file, and never read twice.
   h5::write_atomically(path, false, [&](hid_t file) {
-    copy_root_attributes(old, file, {"format_version", "trajectory_id", "base_segment"});
+    copy_root_attributes(old, file, {"format_version", "trajectory_id", "base_segment", "previous_step"});
     if (H5Ocopy(old, "scene", file, "scene", H5P_DEFAULT, H5P_DEFAULT) < 0) throw h5::Error("HDF5: cannot copy the scene");
-    write_main_body(file, id, base, rows, snapshot, keep_until_step);
+    h5::write_attribute<std::int32_t>(file, "format_version", kTrajectoryFormatVersion);
+    h5::write_attribute<std::uint64_t>(file, "trajectory_id", new_trajectory_id());
+    Handle series = h5::create_group(file, "series");
+    Series copy = rows;
+    h5::create_extendible<std::int64_t>(series, "step", kSeriesChunk);
+    h5::append_vector(series, "step", copy.step);
+    for_each_series_column(copy, [&series](const char* name, std::vector<double>& v) {
+      h5::create_extendible<double>(series, name, kSeriesChunk);
+      h5::append_vector(series, name, v);
+    });
+    h5::create_extendible<double>(series, kBottomColumn, kSeriesChunk);
+    h5::append_vector(series, kBottomColumn, copy.Z_bottom);
+    h5::write_attribute<std::uint64_t>(series, "checksum", series_checksum(rows));
+    // each snapshot copied as it is stored (its checksum with it): no decoding
+    Handle group = h5::create_group(file, "snapshots");
+    for (const auto step : steps) {
+      const std::string where = whole.locate(step), name = snapshot_name(step);
+      try {
+        Handle source = where.empty() ? open_file(path) : open_segment(path, where, info);
+        h5::QuietErrors quiet;
+        if (H5Ocopy(source, ("snapshots/" + name).c_str(), group, name.c_str(), H5P_DEFAULT, H5P_DEFAULT) < 0)
+          throw h5::Error("cannot copy it");
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "%s: snapshot at step %lld is damaged (%s); not kept\n", path.c_str(), static_cast<long long>(step),
+                     e.what());
+      }
+    }
   });
+  h5::remove_segments(path);
 }
 
 }  // namespace slipfork

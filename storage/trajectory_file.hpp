@@ -68,13 +68,21 @@ class TrajectoryFile {
                      const Series& rows, const DynamicState& snapshot);
   // Appends series rows and a snapshot. Snapshots and rows after
   // keep_until_step are dropped first (a resume from an earlier snapshot).
+  // After 63 segments an append gathers them into the main file (compact).
   static void append(const std::string& path, std::int64_t keep_until_step, const Series& rows,
                      const DynamicState& snapshot);
+  // Gathers every snapshot and series row into PATH itself, one file, and
+  // removes PATH.seg/. A kill at any moment leaves either version, complete;
+  // a reader that meets the change reads again from the new file.
+  static void compact(const std::string& path);
 
  private:
   std::string path_;
   TrajectoryHeader header_;
   std::string locate(std::int64_t step) const;  // the file holding that snapshot
+  std::uint64_t current_id() const;             // the main file's trajectory id now (0: unreadable)
+  DynamicState snapshot_once(std::int64_t step) const;
+  Series series_once(bool may_retry, bool& complete) const;
 };
 
 std::string snapshot_name(std::int64_t step);

@@ -59,6 +59,16 @@ Outputs complete_campaign(const fs::path& dir, int np) {
   return outputs_of(dir, s.out);
 }
 
+// A finished campaign's folder: the job, one file per trajectory, one results file.
+void check_finished_folder(const fs::path& dir) {
+  std::set<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename() != "kill.log") names.insert(e.path().filename().string());
+  CHECK(names == std::set<std::string>{"job.toml", "results.h5", "traj_base_seed1.h5", "traj_base_seed2.h5",
+                                       "traj_base_seed3.h5", "traj_soft_seed1.h5", "traj_soft_seed2.h5",
+                                       "traj_soft_seed3.h5"});
+}
+
 void check_same_outputs(const Outputs& a, const Outputs& b) {
   CHECK(a.table == b.table);
   CHECK(a.sweep == b.sweep);
@@ -179,6 +189,8 @@ TEST_CASE("a campaign gives the same bytes at 1 and 2 processes and killed and r
   const double t_ref = seconds_since(start);
   const Outputs p2 = complete_campaign(two, 2);
   check_same_outputs(p1, p2);
+  check_finished_folder(one);
+  check_finished_folder(two);
   // the estimates exist: the test compares numbers, not empty fields
   const auto ensemble = lines_of(p1.ensemble);
   REQUIRE(ensemble.size() == 3);
@@ -218,6 +230,7 @@ TEST_CASE("a campaign gives the same bytes at 1 and 2 processes and killed and r
   INFO(rest.err);
   REQUIRE(rest.code == 0);
   check_same_outputs(p1, outputs_of(killed, rest.out));
+  check_finished_folder(killed);
   WARN("campaign: 1 process " << t_ref << " s; all runs " << seconds_since(start) << " s");
   for (const fs::path& d : {one, two, killed}) fs::remove_all(d);
 }

@@ -181,7 +181,8 @@ TEST_CASE("a refined sweep resumed from any stored prefix, or killed and resumed
       const fs::path dir = base / ("cut_" + std::to_string(cut));
       fs::create_directories(dir);
       fs::copy(base / "whole" / "traj.h5", dir / "traj.h5");
-      fs::copy(base / "whole" / "traj.h5.seg", dir / "traj.h5.seg", fs::copy_options::recursive);
+      if (fs::exists(base / "whole" / "traj.h5.seg"))
+        fs::copy(base / "whole" / "traj.h5.seg", dir / "traj.h5.seg", fs::copy_options::recursive);
       write_text(dir / "job.toml", job.text());
       const std::vector<ReplicaResult> prefix(rows.begin(), rows.begin() + static_cast<std::ptrdiff_t>(cut));
       write_results((dir / "results.h5").string(), false, whole.content.job_text, whole.content.job_origin, whole.content.trajectories,

@@ -60,6 +60,7 @@ void write_version_1(const std::string& from, const std::string& to) {
 TEST_CASE("each write adds one small segment and leaves every earlier file untouched", "[segments]") {
   const fs::path dir = scratch_dir("segments_small");
   RunOptions run{"", small_scene_overrides(), 5.0, (dir / "t.h5").string(), 0.5, 10};
+  run.compact = false;  // the segments are what this test looks at
   REQUIRE(run_command(run) == 0);
   std::size_t count = 0;
   std::uintmax_t largest = 0;
@@ -81,6 +82,7 @@ TEST_CASE("each write adds one small segment and leaves every earlier file untou
 TEST_CASE("an uncommitted segment and another trajectory's folder are ignored", "[segments]") {
   const fs::path dir = scratch_dir("segments_commit");
   RunOptions run{"", small_scene_overrides(), 3.0, (dir / "t.h5").string(), 0.5, 10};
+  run.compact = false;  // the segments are what this test looks at
   REQUIRE(run_command(run) == 0);
   const TrajectoryFile file(run.out);
   const auto steps = file.snapshot_steps();
@@ -92,6 +94,7 @@ TEST_CASE("an uncommitted segment and another trajectory's folder are ignored", 
   // a new trajectory under the same name does not adopt the old folder
   const std::string other = (dir / "other.h5").string();
   RunOptions second{"", small_scene_overrides(), 1.0, other, 0.5, 10};
+  second.compact = false;
   REQUIRE(run_command(second) == 0);
   fs::remove_all(other + ".seg");
   fs::copy(run.out + ".seg", other + ".seg");  // segments of another trajectory, steps below other's
@@ -104,6 +107,7 @@ TEST_CASE("an uncommitted segment and another trajectory's folder are ignored", 
 TEST_CASE("damaged series rows in a segment are reported, and a resume rewrites only what follows", "[segments]") {
   const fs::path dir = scratch_dir("segments_rows");
   RunOptions run{"", small_scene_overrides(), 3.0, (dir / "t.h5").string(), 0.5, 10};
+  run.compact = false;  // the segments are what this test looks at
   REQUIRE(run_command(run) == 0);
   const std::string seg = run.out + ".seg/" + snapshot_name(200) + ".h5";
   {
@@ -125,6 +129,7 @@ TEST_CASE("a version-1 file is read as it is and resumed bit for bit, also from 
   RunOptions part = whole;
   part.out = (dir / "part.h5").string();
   part.until = 2.0;
+  part.compact = false;  // write_version_1 gathers its segments
   REQUIRE(run_command(part) == 0);
   const std::string v1 = (dir / "v1.h5").string();
   write_version_1(part.out, v1);

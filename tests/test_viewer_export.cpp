@@ -399,10 +399,10 @@ TEST_CASE("bad input to the viewer exports exits 2 with one line and writes noth
     CHECK(line_count(err) == 1);
     CHECK(stdout_text.empty());
   }
-  // nothing was written: only the trajectory (t.h5 and its segments) is in the directory
+  // nothing was written: only the trajectory (t.h5, one file once its run finished) is in the directory
   std::vector<std::string> left;
   for (const auto& entry : fs::directory_iterator(dir)) left.push_back(entry.path().filename().string());
   std::sort(left.begin(), left.end());
-  CHECK(left == std::vector<std::string>{"t.h5", "t.h5.seg"});
+  CHECK(left == std::vector<std::string>{"t.h5"});
   fs::remove_all(dir);
 }

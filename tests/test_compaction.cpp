@@ -1,0 +1,224 @@
+// Compaction: a finished run or sweep is one file per trajectory and one
+// results file; a running one stays below 64 segments; the gathered file
+// holds the same bits and resumes as the segments did; and kill -9 at random
+// moments of appends and compactions loses nothing committed.
+#include <catch2/catch.hpp>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <filesystem>
+#include <set>
+
+#include "analysis/splitmix.hpp"
+#include "jobs/commands.hpp"
+#include "storage/results_file.hpp"
+#include "storage/snapshot.hpp"
+#include "storage/trajectory_file.hpp"
+#include "scenes.hpp"
+#include "trajectory_helpers.hpp"
+
+using namespace slipfork;
+using namespace slipfork::testing;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::size_t segments_of(const std::string& path) {
+  if (!fs::exists(path + ".seg")) return 0;
+  return static_cast<std::size_t>(std::distance(fs::directory_iterator(path + ".seg"), fs::directory_iterator{}));
+}
+
+// A child process that writes until it is killed, telling the parent over a
+// pipe (one int64 per commit) what each returned write committed.
+template <class Write>
+std::vector<std::int64_t> killed_writer(std::uint64_t delay_us, Write write) {
+  int fds[2];
+  REQUIRE(::pipe(fds) == 0);
+  const pid_t child = ::fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    ::close(fds[0]);
+    try {
+      for (std::int64_t n = 0;; ++n) {
+        const std::int64_t committed = write(n);
+        if (::write(fds[1], &committed, sizeof committed) != sizeof committed) ::_exit(3);
+      }
+    } catch (...) {
+      ::_exit(4);
+    }
+  }
+  ::close(fds[1]);
+  ::usleep(static_cast<useconds_t>(delay_us));
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  std::vector<std::int64_t> acknowledged;
+  std::int64_t value = 0;
+  while (::read(fds[0], &value, sizeof value) == sizeof value) acknowledged.push_back(value);
+  ::close(fds[0]);
+  CHECK(WIFSIGNALED(status));  // killed, not failed
+  return acknowledged;
+}
+
+}  // namespace
+
+TEST_CASE("a compacted trajectory holds the same bits, resumes as the segments did, and a run stays below 64 segments", "[compaction]") {
+  const fs::path dir = scratch_dir("compaction_trajectory");
+  // 0.25 time units per snapshot over 25: 101 snapshots, more than one compaction's worth
+  RunOptions run{"", small_scene_overrides(), 25.0, (dir / "t.h5").string(), 0.25, 10};
+  run.compact = false;
+  REQUIRE(run_command(run) == 0);
+  CHECK(segments_of(run.out) < 64);
+  CHECK(segments_of(run.out) > 0);
+  CHECK(TrajectoryFile(run.out).snapshot_steps().size() == 101);
+  // the same file kept in segments all along, for comparison: no compaction below 64
+  RunOptions short_run = run;
+  short_run.out = (dir / "segments.h5").string();
+  short_run.until = 10.0;
+  REQUIRE(run_command(short_run) == 0);
+  REQUIRE(segments_of(short_run.out) == 40);
+  fs::copy_file(short_run.out, dir / "copy.h5");
+  fs::copy(short_run.out + ".seg", dir / "copy.h5.seg");
+  TrajectoryFile::compact((dir / "copy.h5").string());
+  CHECK_FALSE(fs::exists(dir / "copy.h5.seg"));
+  check_same_trajectory((dir / "copy.h5").string(), short_run.out);
+  CHECK(TrajectoryFile((dir / "copy.h5").string()).header().config_text == TrajectoryFile(short_run.out).header().config_text);
+  // resumed after compaction, to where the long run went: the long run's bits
+  RunOptions resume{"", {}, 25.0, (dir / "copy.h5").string(), 0.25, 10};
+  resume.compact = false;
+  REQUIRE(run_command(resume) == 0);
+  check_same_trajectory((dir / "copy.h5").string(), run.out);
+  // and compacting again at the end leaves one file with the same bits
+  TrajectoryFile::compact((dir / "copy.h5").string());
+  CHECK_FALSE(fs::exists(dir / "copy.h5.seg"));
+  check_same_trajectory((dir / "copy.h5").string(), run.out);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("results stay below 64 segments, and a compacted file holds every row once", "[compaction]") {
+  const fs::path dir = scratch_dir("compaction_results");
+  const std::string path = (dir / "results.h5").string();
+  const std::vector<SlipRecord> slips{{0, 0, 1.0, 2.0, 0.1, NAN}};
+  std::size_t most = 0;
+  for (int task = 0; task < 150; ++task) {
+    ReplicaResult row;
+    row.fork_step = task;
+    row.pulse.omega = 2.0;
+    row.norm = row.response = row.dx_top = 0.25 * task;
+    row.computed_by = "host " + std::to_string(task % 3);
+    write_results(path, task > 0, "[job]\n", "job.toml", {{"", 1, "traj.h5", 0.005}}, slips, {row}, {}, {});
+    most = std::max(most, segments_of(path));
+  }
+  CHECK(most == 63);
+  auto check_rows = [](const ResultsContent& c) {
+    REQUIRE(c.results.size() == 150);
+    std::set<std::int64_t> steps;
+    for (const auto& r : c.results) {
+      steps.insert(r.fork_step);
+      CHECK(r.dx_top == 0.25 * static_cast<double>(r.fork_step));
+      CHECK(r.computed_by == "host " + std::to_string(r.fork_step % 3));
+    }
+    CHECK(steps.size() == 150);
+  };
+  check_rows(read_results(path));
+  compact_results(path);
+  CHECK_FALSE(fs::exists(path + ".seg"));
+  check_rows(read_results(path));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("kill -9 at random moments of appends and compactions loses nothing committed", "[compaction]") {
+  // A kill, unlike a power loss, keeps what reached the kernel: tmpfs, where
+  // an fsync costs nothing, lets the writer go through many compactions.
+  const fs::path dir = fs::exists("/dev/shm") ? fs::path("/dev/shm") / ("slipfork_kills_" + std::to_string(::getpid()))
+                                              : scratch_dir("compaction_kills");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  SplitMix64 rng(20261217);
+  int kills = 0, compacted = 0, interrupted = 0;
+
+  // a trajectory: every write one snapshot (the base run's last, renumbered) and one series row
+  const std::string traj = (dir / "t.h5").string();
+  RunOptions base{"", small_scene_overrides(), 0.05, traj, 0.05, 10};
+  base.compact = false;
+  REQUIRE(run_command(base) == 0);
+  const DynamicState state = TrajectoryFile(traj).latest_intact_snapshot(1 << 30);
+  const Series first = TrajectoryFile(traj).series();
+  std::int64_t acknowledged_step = state.step, verified_step = state.step;
+  for (int round = 0; round < 30; ++round) {
+    const std::size_t before = segments_of(traj);
+    std::int64_t last = -1;  // the child's, from the file at its first write
+    // up to 0.3 s: long enough for a compaction of 64 segments to finish now and then
+    const auto acked = killed_writer(5000 + rng.below(300000), [&](std::int64_t) {
+      if (last < 0) last = TrajectoryFile(traj).snapshot_steps().back();
+      DynamicState next = state;
+      next.step = last + 10;
+      Series row;
+      row.step = {next.step};
+      for (auto* column : {&row.t, &row.X, &row.Z, &row.V_x, &row.X_a, &row.sigma, &row.W, &row.kinetic_energy, &row.Z_bottom})
+        *column = {first.X.back() + static_cast<double>(next.step)};
+      TrajectoryFile::append(traj, last, row, next);
+      last = next.step;
+      return next.step;
+    });
+    ++kills;
+    if (!acked.empty()) acknowledged_step = acked.back();
+    compacted += segments_of(traj) < before;
+    // a kill while a compaction built its file leaves that file, far larger than one append's
+    interrupted += fs::exists(traj + ".tmp") && fs::file_size(traj + ".tmp") > 8 * fs::file_size(traj + ".seg/" + snapshot_name(state.step) + ".h5");
+    // every committed snapshot is there and intact, each series row once, in
+    // order; beyond what was acknowledged or found before, at most the write
+    // the kill interrupted (committed by its rename, killed before it returned)
+    const TrajectoryFile file(traj);
+    const auto steps = file.snapshot_steps();
+    REQUIRE(!steps.empty());
+    const std::int64_t known = std::max(acknowledged_step, verified_step);
+    CHECK(steps.back() >= known);
+    CHECK(steps.back() <= known + 10);
+    verified_step = steps.back();
+    for (std::int64_t s = state.step; s <= steps.back(); s += 10) CHECK(std::binary_search(steps.begin(), steps.end(), s));
+    const DynamicState newest = file.snapshot(steps.back());
+    CHECK(newest.step == steps.back());
+    const Series rows = file.series();
+    CHECK(std::adjacent_find(rows.step.begin(), rows.step.end(), std::greater_equal<>()) == rows.step.end());
+    CHECK(rows.step.back() == steps.back());
+  }
+
+  // a results file: every write one row, its fork step the write's number
+  const std::string results = (dir / "results.h5").string();
+  const std::vector<SlipRecord> slips{{0, 0, 1.0, 2.0, 0.1, NAN}};
+  std::int64_t acknowledged_rows = 0, verified_rows = 0;
+  for (int round = 0; round < 30; ++round) {
+    std::int64_t next = -1;  // the child's, from the file at its first write
+    const auto acked = killed_writer(5000 + rng.below(150000), [&](std::int64_t) {
+      const bool exists = fs::exists(results);
+      if (next < 0) next = exists ? static_cast<std::int64_t>(read_results(results).results.size()) : 0;
+      ReplicaResult row;
+      row.fork_step = next;
+      row.pulse.omega = 3.0;
+      row.norm = row.response = row.dx_top = 1.0;
+      write_results(results, exists, "[job]\n", "job.toml", {{"", 1, "traj.h5", 0.005}}, slips, {row}, {}, {});
+      return ++next;
+    });
+    ++kills;
+    if (!acked.empty()) acknowledged_rows = acked.back();
+    if (!fs::exists(results)) continue;  // killed before its first commit
+    const ResultsContent c = read_results(results);
+    const auto n = static_cast<std::int64_t>(c.results.size());
+    const std::int64_t known = std::max(acknowledged_rows, verified_rows);
+    CHECK(n >= known);
+    CHECK(n <= known + 1);
+    verified_rows = n;
+    for (std::int64_t k = 0; k < n; ++k) CHECK(c.results[static_cast<std::size_t>(k)].fork_step == k);
+  }
+  WARN(kills << " kills; " << compacted << " of the trajectory's rounds compacted, " << interrupted
+             << " were killed while compacting; " << verified_step
+             << " the trajectory's last step, " << verified_rows << " results rows");
+  CHECK(kills >= 50);
+  CHECK(compacted > 0);
+  CHECK(verified_rows > 64);  // the results file went through a compaction too
+  fs::remove_all(dir);
+}
