@@ -44,8 +44,8 @@ Handle open_file(const std::string& path) { return h5::open_read_only(path, "a s
 
 std::string segment_name(std::int64_t step) { return snapshot_name(step) + ".h5"; }
 
-// An append with this many segments gathers them into the main file
-// (TrajectoryFile::compact): a running trajectory is at most this many files.
+// An append with this many segments, and more than the file gathered before,
+// gathers them into the main file (TrajectoryFile::compact).
 constexpr std::size_t kCompactAfter = 64;
 // Chunks of a compacted file's series: a long run's rows.
 constexpr hsize_t kSeriesChunk = 4096;
@@ -538,12 +538,23 @@ void TrajectoryFile::append(const std::string& path, std::int64_t keep_until_ste
       write_main_body(file, id, base, rows, snapshot, keep_until_step);
     });
   }
-  if (segment_steps(path).size() >= kCompactAfter) compact(path);
+  // Gathered when the segments outnumber what the main file gathered before
+  // (and are at least kCompactAfter): each snapshot is copied about twice in
+  // all, so an append's cost does not grow with the trajectory.
+  if (const std::size_t segments = segment_steps(path).size(); segments >= kCompactAfter) {
+    std::size_t gathered = 0;
+    if (!base.empty()) {
+      Handle b = open_file(segment_path(path, base));
+      gathered = steps_in(b).size();
+    }
+    if (segments >= gathered) compact(path);
+  }
 }
 
 void TrajectoryFile::compact(const std::string& path) {
   std::error_code ignored;
   if (!std::filesystem::exists(h5::segment_dir(path), ignored)) return;  // one file already
+  if (compaction_starts_for_testing) compaction_starts_for_testing();
   const TrajectoryFile whole(path);
   const Series rows = whole.series();
   const std::vector<std::int64_t> steps = whole.snapshot_steps();

@@ -68,13 +68,16 @@ class TrajectoryFile {
                      const Series& rows, const DynamicState& snapshot);
   // Appends series rows and a snapshot. Snapshots and rows after
   // keep_until_step are dropped first (a resume from an earlier snapshot).
-  // After 63 segments an append gathers them into the main file (compact).
+  // An append that finds 64 segments or more, and at least as many as the
+  // snapshots an earlier compaction gathered, gathers them all (compact).
   static void append(const std::string& path, std::int64_t keep_until_step, const Series& rows,
                      const DynamicState& snapshot);
   // Gathers every snapshot and series row into PATH itself, one file, and
   // removes PATH.seg/. A kill at any moment leaves either version, complete;
   // a reader that meets the change reads again from the new file.
   static void compact(const std::string& path);
+  // Test seam: when set, called as a compaction starts.
+  static inline void (*compaction_starts_for_testing)() = nullptr;
 
  private:
   std::string path_;

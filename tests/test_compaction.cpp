@@ -31,8 +31,16 @@ std::size_t segments_of(const std::string& path) {
   return static_cast<std::size_t>(std::distance(fs::directory_iterator(path + ".seg"), fs::directory_iterator{}));
 }
 
+// Told as a compaction starts.
+constexpr std::int64_t kCompacting = -1;
+
+void tell(int fd, std::int64_t value) {
+  if (::write(fd, &value, sizeof value) != sizeof value) ::_exit(3);
+}
+
 // A child process that writes until it is killed, telling the parent over a
-// pipe (one int64 per commit) what each returned write committed.
+// pipe (one int64 per commit) what each returned write committed; write(fd)
+// may tell kCompacting first.
 template <class Write>
 std::vector<std::int64_t> killed_writer(std::uint64_t delay_us, Write write) {
   int fds[2];
@@ -42,10 +50,7 @@ std::vector<std::int64_t> killed_writer(std::uint64_t delay_us, Write write) {
   if (child == 0) {
     ::close(fds[0]);
     try {
-      for (std::int64_t n = 0;; ++n) {
-        const std::int64_t committed = write(n);
-        if (::write(fds[1], &committed, sizeof committed) != sizeof committed) ::_exit(3);
-      }
+      while (true) tell(fds[1], write(fds[1]));
     } catch (...) {
       ::_exit(4);
     }
@@ -152,8 +157,11 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
     const std::size_t before = segments_of(traj);
     std::int64_t last = -1;  // the child's, from the file at its first write
     // up to 0.3 s: long enough for a compaction of 64 segments to finish now and then
-    const auto acked = killed_writer(5000 + rng.below(300000), [&](std::int64_t) {
+    const auto acked = killed_writer(5000 + rng.below(300000), [&](int fd) {
       if (last < 0) last = TrajectoryFile(traj).snapshot_steps().back();
+      static int pipe_fd = -1;  // the seam takes no argument
+      pipe_fd = fd;
+      TrajectoryFile::compaction_starts_for_testing = [] { tell(pipe_fd, kCompacting); };
       DynamicState next = state;
       next.step = last + 10;
       Series row;
@@ -165,10 +173,10 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
       return next.step;
     });
     ++kills;
-    if (!acked.empty()) acknowledged_step = acked.back();
+    interrupted += !acked.empty() && acked.back() == kCompacting;
+    for (const auto a : acked)
+      if (a != kCompacting) acknowledged_step = a;
     compacted += segments_of(traj) < before;
-    // a kill while a compaction built its file leaves that file, far larger than one append's
-    interrupted += fs::exists(traj + ".tmp") && fs::file_size(traj + ".tmp") > 8 * fs::file_size(traj + ".seg/" + snapshot_name(state.step) + ".h5");
     // every committed snapshot is there and intact, each series row once, in
     // order; beyond what was acknowledged or found before, at most the write
     // the kill interrupted (committed by its rename, killed before it returned)
@@ -193,7 +201,7 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
   std::int64_t acknowledged_rows = 0, verified_rows = 0;
   for (int round = 0; round < 30; ++round) {
     std::int64_t next = -1;  // the child's, from the file at its first write
-    const auto acked = killed_writer(5000 + rng.below(150000), [&](std::int64_t) {
+    const auto acked = killed_writer(5000 + rng.below(300000), [&](int) {
       const bool exists = fs::exists(results);
       if (next < 0) next = exists ? static_cast<std::int64_t>(read_results(results).results.size()) : 0;
       ReplicaResult row;
@@ -219,6 +227,7 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
              << " the trajectory's last step, " << verified_rows << " results rows");
   CHECK(kills >= 50);
   CHECK(compacted > 0);
+  CHECK(interrupted > 0);
   CHECK(verified_rows > 64);  // the results file went through a compaction too
   fs::remove_all(dir);
 }
