@@ -103,6 +103,7 @@ slipfork_layer(jobs SEES base engine storage analysis replica LINKS slipfork_rep
   jobs/choices.cpp
   jobs/sweep.cpp
   jobs/scheduler.cpp
+  jobs/campaign.cpp
   jobs/task.cpp
   jobs/transport.cpp
   jobs/job_size.cpp

@@ -445,7 +445,8 @@ int resonance_command(const ResonanceOptions& o, std::ostream& out) {
     return 0;
   }
   const bool curve = o.curve;
-  per_trajectory(c, is_campaign(c), out, [curve](const ResultsContent& part, std::ostream& o) { write_resonance_of(part, curve, o); });
+  per_trajectory(c, is_campaign(c), out,
+                 [curve](const ResultsContent& part, std::ostream& to) { write_resonance_of(part, curve, to); });
   return 0;
 }
 

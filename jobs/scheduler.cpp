@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <iterator>
-#include <queue>
 
 #include "analysis/advance_time.hpp"
 #include "analysis/resonance.hpp"
@@ -250,39 +249,10 @@ void Scheduler::add_replica(std::int64_t slip, std::int64_t fork_step, const Rep
 }
 
 ReplayedSweep replay(Scheduler scheduler, int workers, const std::function<double(const Task&)>& duration,
-                     const std::function<TaskResult(const Task&)>& outcome) {
-  ReplayedSweep out;
-  struct Running {
-    double end;
-    int worker;
-    Task task;
-  };
-  // earliest end first; equal ends by worker, so the replay is deterministic
-  auto later = [](const Running& a, const Running& b) { return a.end != b.end ? a.end > b.end : a.worker > b.worker; };
-  std::priority_queue<Running, std::vector<Running>, decltype(later)> running(later);
-  std::vector<int> idle;
-  for (int w = workers - 1; w >= 0; --w) idle.push_back(w);
-  double now = 0;
-  while (true) {
-    while (!idle.empty() && !scheduler.queue_empty()) {
-      Task task = *scheduler.next();
-      const double d = duration(task);
-      out.busy += d;
-      ++out.tasks;
-      running.push({now + d, idle.back(), std::move(task)});
-      idle.pop_back();
-    }
-    if (running.empty()) break;
-    Running done = running.top();
-    running.pop();
-    now = done.end;
-    scheduler.completed(done.task, outcome(done.task));
-    idle.push_back(done.worker);
-    std::sort(idle.begin(), idle.end(), std::greater<>());  // the lowest-numbered free worker first
-  }
-  out.wall = now;
-  out.efficiency = out.wall > 0 ? out.busy / (static_cast<double>(workers) * out.wall) : 1.0;
-  return out;
+                     const std::function<TaskResult(const Task&)>& outcome, double per_result) {
+  return replay_units<Task>(
+      workers, [&scheduler] { return scheduler.next(); }, duration,
+      [&](const Task& task) { scheduler.completed(task, outcome(task)); }, per_result);
 }
 
 }  // namespace slipfork

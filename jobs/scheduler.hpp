@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "jobs/job.hpp"
+#include "jobs/replay.hpp"
 #include "jobs/task.hpp"
 #include "storage/results_file.hpp"
 
@@ -95,17 +96,9 @@ class Scheduler {
   std::size_t tasks_total_ = 0, tasks_done_ = 0;
 };
 
-// A sweep replayed on `workers` ranks that each run one task at a time,
-// taking tasks in the scheduler's order as they become free: the wall time
-// of the task phase (the trajectory driven already) from each task's
-// duration and its result (for forks.refine), with no transport cost.
-struct ReplayedSweep {
-  double wall = 0;       // until the last task ends
-  double busy = 0;       // the sum of the task durations
-  double efficiency = 0; // busy / (workers wall)
-  std::size_t tasks = 0;
-};
+// A sweep of one trajectory replayed (jobs/replay.hpp) from each task's
+// duration and its result (for the refinements), the trajectory driven already.
 ReplayedSweep replay(Scheduler scheduler, int workers, const std::function<double(const Task&)>& duration,
-                     const std::function<TaskResult(const Task&)>& outcome);
+                     const std::function<TaskResult(const Task&)>& outcome, double per_result = 0);
 
 }  // namespace slipfork

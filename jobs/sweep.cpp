@@ -16,6 +16,7 @@
 #include <variant>
 
 #include "analysis/slips.hpp"
+#include "jobs/campaign.hpp"
 #include "jobs/driver.hpp"
 #include "jobs/exit_codes.hpp"
 #include "jobs/file_lock.hpp"
@@ -42,30 +43,7 @@ bool exists(const std::string& path) {
   return std::filesystem::exists(path, ignored);
 }
 
-// A drive task covers this much time (rounded to whole snapshot intervals):
-// long against the cost of reopening the file, short against the wait of a
-// slip's forks for the end of the drive that found it.
-constexpr double kDriveSpan = 100.0;
-
-// One trajectory of the job, as rank 0 sees it: how far its file is driven,
-// its slips as the drive reports them, and the scheduler of its forks.
-struct Trajectory {
-  Trajectory(const SweepJob& job, std::int64_t index, double dt) : scheduler(job, dt, index), selector(job) {}
-  std::int64_t index = 0;
-  std::string label;          // "" for a job of one trajectory, else "VARIANT seed N: "
-  TrajectoryRecord record;    // as the results file lists it
-  std::int64_t step = -1;     // its file's newest snapshot; -1: no file yet
-  std::int64_t target = 0;    // trajectory.until (or the file's end, when later), in steps
-  std::int64_t span = 0;      // steps per drive task: whole snapshot intervals
-  bool drive_out = false;     // a drive task of it is running
-  double driven_at = 0;       // the time its file reaches
-  Scheduler scheduler;
-  SlipSelector selector;
-  std::optional<SlipDetector> detector;
-};
-
-// One unit of work and its result: a fork task or a drive task.
-using Work = std::variant<Task, DriveTask>;
+// A unit of work's result.
 using WorkResult = std::variant<TaskResult, DriveResult>;
 
 WorkResult run_work(const SweepJob& job, const Work& work, TaskCache& cache) {
@@ -96,34 +74,18 @@ class Master {
       adopt_stored_omegas(job_.omegas, stored_omegas);
       results_exist_ = true;
     }
-    for (std::size_t k = 0; k < job_.trajectories.size(); ++k) {
-      const TrajectorySpec& spec = job_.trajectories[k];
-      const auto progress = trajectory_progress(spec.file, spec.scene);
-      const Config scene = progress ? progress->config : spec.scene.value_or(load_config("", {}));
-      const double dt = scene.run.dt;
-      auto t = std::make_unique<Trajectory>(job_, static_cast<std::int64_t>(k), dt);
-      t->index = static_cast<std::int64_t>(k);
-      if (job_.campaign)
-        t->label = (spec.variant.empty() ? "" : spec.variant + " ") + "seed " + std::to_string(scene.seed) + ": ";
-      t->record = {spec.variant, scene.seed, spec.file, dt};
-      const std::int64_t snapshot_every =
-          job_.snapshot_every ? std::max<std::int64_t>(1, std::llround(*job_.snapshot_every / dt))
-                              : (progress ? progress->snapshot_every : std::max<std::int64_t>(1, std::llround(50.0 / dt)));
-      t->span = snapshot_every * std::max<std::int64_t>(1, std::llround(kDriveSpan / dt / static_cast<double>(snapshot_every)));
-      t->target = std::llround(job_.until / dt);
-      t->detector.emplace(scene.slips.threshold);
-      if (stored) t->scheduler.adopt(*stored);
-      trajectories_.push_back(std::move(t));
-      Trajectory& tr = *trajectories_.back();
-      if (progress) {
-        tr.step = progress->step;
-        tr.target = std::max(tr.target, tr.step);
-        const Series& h = progress->history;
-        for (std::size_t n = 0; n < h.size(); ++n) observe(tr, h.t[n], h.V_x[n], h.X[n]);
-        tr.driven_at = static_cast<double>(tr.step) * dt;
-        if (!needs_drive(tr)) finish_selection(tr);
+    std::vector<TrajectoryStart> starts;
+    for (const auto& spec : job_.trajectories) {
+      TrajectoryStart start;
+      if (const auto progress = trajectory_progress(spec.file, spec.scene)) {
+        start = {progress->config, true, progress->step, progress->snapshot_every, progress->history};
+      } else {
+        start.scene = spec.scene.value_or(load_config("", {}));
       }
+      starts.push_back(std::move(start));
     }
+    campaign_.emplace(job_, starts, stored ? &*stored : nullptr,
+                      [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); });
     write({});
   }
 
@@ -171,79 +133,17 @@ class Master {
   }
 
  private:
-  // Drive on until the selection is complete and every fork after a slip
-  // (forks.after) has been reached.
-  static bool needs_drive(const Trajectory& t) {
-    if (t.step < 0) return true;
-    if (t.step >= t.target) return false;
-    return !t.selector.complete() || t.scheduler.deferred() > 0;
-  }
-
   // Nothing runs, and nothing is left to hand out.
-  bool idle() const {
-    if (in_flight_ > 0) return false;
-    for (const auto& t : trajectories_)
-      if (t->drive_out || needs_drive(*t) || !t->scheduler.queue_empty()) return false;
-    return true;
-  }
+  bool idle() const { return in_flight_ == 0 && campaign_->exhausted(); }
 
-  // Drives first (the forks wait for them), each from where its file ends to
-  // the next multiple of its span; then forks, by trajectory.
   std::optional<Work> next_work() {
-    for (auto& t : trajectories_)
-      if (!t->drive_out && needs_drive(*t)) {
-        t->drive_out = true;
-        const std::int64_t from = std::max<std::int64_t>(t->step, 0);
-        return Work{DriveTask{t->index, t->step, std::min(t->target, (from / t->span + 1) * t->span)}};
-      }
-    for (auto& t : trajectories_)
-      if (auto task = t->scheduler.next()) {
-        if (!first_task_) first_task_ = std::chrono::steady_clock::now();
-        return Work{std::move(*task)};
-      }
-    return std::nullopt;
-  }
-
-  Trajectory& of(std::int64_t index) { return *trajectories_.at(static_cast<std::size_t>(index)); }
-
-  // One series row: the slip it ends, and the slips.times matches it decides.
-  void observe(Trajectory& t, double time, double vx, double x) {
-    if (const auto slip = t.detector->feed(time, vx, x))
-      for (const auto& s : t.selector.slip_ended(*slip)) select(t, s);
-    for (const auto& s : t.selector.reached(time, t.detector->slipping_since())) select(t, s);
-  }
-
-  // Driving ended (at `until`, or the selection is complete).
-  void finish_selection(Trajectory& t) {
-    for (const auto& s : t.selector.finish()) select(t, s);
-    if (const std::size_t dropped = t.scheduler.drop_deferred())
-      std::fprintf(stderr, "sweep: %s%zu fork times after the last slip lie beyond trajectory.until: skipped\n",
-                   t.label.c_str(), dropped);
-  }
-
-  void select(Trajectory& t, const SlipRecord& slip) {
-    const std::size_t queued = t.scheduler.select(slip, std::max<std::int64_t>(t.step, 0));
-    selected_now_ = true;
-    const std::size_t waiting = t.scheduler.deferred();
-    std::fprintf(stderr, "sweep: %sslip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s\n", t.label.c_str(),
-                 static_cast<long long>(slip.index), slip.t_start, slip.size, queued,
-                 waiting == 0 ? "" : (", " + std::to_string(waiting) + " after it wait for the drive").c_str());
+    std::optional<Work> work = campaign_->next();
+    if (work && std::holds_alternative<Task>(*work) && !first_task_) first_task_ = std::chrono::steady_clock::now();
+    return work;
   }
 
   void driven(const DriveTask& task, const DriveResult& result) {
-    Trajectory& t = of(task.trajectory);
-    t.drive_out = false;
-    t.step = result.step;
-    t.driven_at = static_cast<double>(result.step) * t.record.dt;
-    drive_seconds_ += result.seconds;
-    selected_now_ = false;
-    for (const auto& row : result.rows) observe(t, row.t, row.V_x, row.X);
-    t.scheduler.release(t.step);
-    if (!needs_drive(t)) {
-      finish_selection(t);
-      std::fprintf(stderr, "sweep: %sdriving done at t = %g\n", t.label.c_str(), t.driven_at);
-    }
-    if (selected_now_) write({});
+    if (campaign_->driven(task, result)) write({});
   }
 
   void record(const Work& work, WorkResult& result, int rank) {
@@ -255,29 +155,19 @@ class Master {
     for (auto& r : rows.relaxations) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
     replica_steps_ += rows.replica_steps;
     write(rows);
-    of(task.trajectory).scheduler.completed(task, rows);
+    campaign_->completed(task, rows);
   }
   void record_failure(const Work& work, const std::string& message) {
     if (const auto* drive = std::get_if<DriveTask>(&work))
       throw std::runtime_error(job_.trajectories.at(static_cast<std::size_t>(drive->trajectory)).file +
                                ": driving failed: " + message);
-    const Task& task = std::get<Task>(work);
-    of(task.trajectory).scheduler.failed(task, message);
+    campaign_->failed(std::get<Task>(work), message);
     write({});
   }
 
   void write(const TaskResult& result) {
-    std::vector<TrajectoryRecord> records;
-    std::vector<SlipRecord> slips;
-    std::vector<FailedTask> failures;
-    for (const auto& t : trajectories_) {
-      records.push_back(t->record);
-      const auto s = t->scheduler.slips();
-      slips.insert(slips.end(), s.begin(), s.end());
-      failures.insert(failures.end(), t->scheduler.failures().begin(), t->scheduler.failures().end());
-    }
-    write_results(job_.results, results_exist_, job_.text, job_.origin, records, slips, result.rows, result.relaxations,
-                  failures);
+    write_results(job_.results, results_exist_, job_.text, job_.origin, campaign_->records(), campaign_->slips(), result.rows,
+                  result.relaxations, campaign_->failures());
     results_exist_ = true;
   }
 
@@ -390,31 +280,18 @@ class Master {
     const double elapsed =
         first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
-    std::size_t left = static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0), done = 0, total = 0, driving = 0;
-    double t_min = INFINITY;
-    for (const auto& t : trajectories_) {
-      left += t->scheduler.queued() + t->scheduler.deferred();
-      done += t->scheduler.tasks_done();
-      total += t->scheduler.tasks_total();
-      if (needs_drive(*t) || t->drive_out) {
-        ++driving;
-        t_min = std::min(t_min, t->driven_at);
-      }
-    }
+    const std::size_t left = campaign_->tasks_left() + static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0);
+    const std::size_t done = campaign_->tasks_done();
     const double per_task = done > 0 ? elapsed / static_cast<double>(done) : NAN;
-    std::string where;
-    if (trajectories_.size() == 1) {
-      char text[64];
-      std::snprintf(text, sizeof text, "t = %.1f / %.1f", trajectories_[0]->driven_at, job_.until);
-      where = text;
-    } else {
-      char text[96];
-      std::snprintf(text, sizeof text, "%zu of %zu trajectories driving (the last at t = %.1f / %.1f)", driving,
-                    trajectories_.size(), driving ? t_min : job_.until, job_.until);
-      where = text;
-    }
-    std::fprintf(stderr, "sweep: %s, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n", where.c_str(),
-                 done, left, total, rate,
+    const bool driving = campaign_->driving();
+    char where[128];
+    if (campaign_->size() == 1)
+      std::snprintf(where, sizeof where, "t = %.1f / %.1f", campaign_->driven_to(0), job_.until);
+    else
+      std::snprintf(where, sizeof where, "%zu trajectories, driven to t = %.1f / %.1f at least", campaign_->size(),
+                    campaign_->earliest_driving(), job_.until);
+    std::fprintf(stderr, "sweep: %s, tasks %zu done / %zu queued / %zu total, %.0f replica steps/s, ETA %s\n", where, done, left,
+                 campaign_->tasks_total(), rate,
                  driving ? "after driving" : format_duration(per_task * static_cast<double>(left)).c_str());
   }
 
@@ -422,15 +299,14 @@ class Master {
   int ranks_;
   std::vector<std::string> computed_by_;  // "slipfork VERSION on HOST" of each rank
   FileLock lock_;
-  std::vector<std::unique_ptr<Trajectory>> trajectories_;
+  std::optional<CampaignScheduler> campaign_;
   TaskCache cache_;  // rank 0's forks and references, kept between its tasks
   std::deque<int> idle_;
   std::map<int, Work> assigned_;
   std::unique_ptr<Local> local_;  // rank 0's work in progress (with workers)
   int in_flight_ = 0;
-  double replica_steps_ = 0, drive_seconds_ = 0;
+  double replica_steps_ = 0;
   bool results_exist_ = false;
-  bool selected_now_ = false;  // a slip was selected while observing a drive's rows
   std::optional<std::chrono::steady_clock::time_point> first_task_;
 };
 

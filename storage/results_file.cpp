@@ -496,6 +496,7 @@ void compact(const std::string& path, const std::string& job_text, const std::st
              const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
              const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
              const std::vector<FailedTask>& failed) {
+  if (results_compaction_starts_for_testing) results_compaction_starts_for_testing();
   ResultsContent all = read_results(path);
   all.results.insert(all.results.end(), new_results.begin(), new_results.end());
   all.relaxations.insert(all.relaxations.end(), new_relaxations.begin(), new_relaxations.end());

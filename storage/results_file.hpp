@@ -48,5 +48,7 @@ void write_results(const std::string& path, bool exists, const std::string& job_
 // Gathers every segment's rows into PATH itself, one file, and removes
 // PATH.seg/ (a kill at any moment leaves either version, complete).
 void compact_results(const std::string& path);
+// Test seam: when set, called as a compaction of a results file starts.
+inline void (*results_compaction_starts_for_testing)() = nullptr;
 
 }  // namespace slipfork

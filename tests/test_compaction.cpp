@@ -4,10 +4,12 @@
 // moments of appends and compactions loses nothing committed.
 #include <catch2/catch.hpp>
 #include <signal.h>
+#include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <set>
@@ -38,11 +40,20 @@ void tell(int fd, std::int64_t value) {
   if (::write(fd, &value, sizeof value) != sizeof value) ::_exit(3);
 }
 
+// When a round's kill comes: after `delay_us`, counted from the start, or
+// from the moment the child tells it started a compaction, or from its first
+// write after a compaction ended. The last two make the rounds that kill
+// inside a compaction and after one happen however slow the machine is.
+struct KillAt {
+  enum { Start, CompactionStarts, CompactionEnds } from = Start;
+  std::uint64_t delay_us = 0;
+};
+
 // A child process that writes until it is killed, telling the parent over a
-// pipe (one int64 per commit) what each returned write committed; write(fd)
-// may tell kCompacting first.
+// pipe (one int64 per write) what each returned write committed; write(fd)
+// may tell kCompacting first. Returns what the child told.
 template <class Write>
-std::vector<std::int64_t> killed_writer(std::uint64_t delay_us, Write write) {
+std::vector<std::int64_t> killed_writer(KillAt at, Write write) {
   int fds[2];
   REQUIRE(::pipe(fds) == 0);
   const pid_t child = ::fork();
@@ -56,16 +67,51 @@ std::vector<std::int64_t> killed_writer(std::uint64_t delay_us, Write write) {
     }
   }
   ::close(fds[1]);
-  ::usleep(static_cast<useconds_t>(delay_us));
+  std::vector<std::int64_t> told;
+  std::int64_t value = 0;
+  // wait for the event (30 s at most: a child that never compacts is killed then)
+  bool seen = at.from == KillAt::Start, started = false;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!seen && std::chrono::steady_clock::now() < deadline) {
+    pollfd p{fds[0], POLLIN, 0};
+    if (::poll(&p, 1, 1) <= 0) continue;
+    if (::read(fds[0], &value, sizeof value) != sizeof value) break;
+    told.push_back(value);
+    started = started || value == kCompacting;
+    seen = at.from == KillAt::CompactionStarts ? value == kCompacting : started && value != kCompacting;
+  }
+  CHECK(seen);
+  ::usleep(static_cast<useconds_t>(at.delay_us));
   ::kill(child, SIGKILL);
   int status = 0;
   ::waitpid(child, &status, 0);
-  std::vector<std::int64_t> acknowledged;
-  std::int64_t value = 0;
-  while (::read(fds[0], &value, sizeof value) == sizeof value) acknowledged.push_back(value);
+  while (::read(fds[0], &value, sizeof value) == sizeof value) told.push_back(value);
   ::close(fds[0]);
   CHECK(WIFSIGNALED(status));  // killed, not failed
-  return acknowledged;
+  return told;
+}
+
+// Round r's kill: at random from the start, inside a compaction, or after one, in turn.
+KillAt kill_at(int round, SplitMix64& rng, std::uint64_t range_us) {
+  switch (round % 3) {
+    case 0: return {KillAt::Start, 5000 + rng.below(range_us)};
+    case 1: return {KillAt::CompactionStarts, rng.below(20000)};
+    default: return {KillAt::CompactionEnds, rng.below(range_us)};
+  }
+}
+
+// Compactions the child completed (a write acknowledged after it told one
+// started) and whether it was killed inside one.
+void count_compactions(const std::vector<std::int64_t>& told, int& completed, int& interrupted) {
+  bool inside = false;
+  for (const auto v : told) {
+    if (v == kCompacting) inside = true;
+    else if (inside) {
+      ++completed;
+      inside = false;
+    }
+  }
+  interrupted += inside;
 }
 
 }  // namespace
@@ -143,7 +189,7 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
   fs::remove_all(dir);
   fs::create_directories(dir);
   SplitMix64 rng(20261217);
-  int kills = 0, compacted = 0, interrupted = 0;
+  int kills = 0, compacted = 0, interrupted = 0, results_compacted = 0, results_interrupted = 0;
 
   // a trajectory: every write one snapshot (the base run's last, renumbered) and one series row
   const std::string traj = (dir / "t.h5").string();
@@ -152,12 +198,24 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
   REQUIRE(run_command(base) == 0);
   const DynamicState state = TrajectoryFile(traj).latest_intact_snapshot(1 << 30);
   const Series first = TrajectoryFile(traj).series();
+  const fs::path pristine = dir / "pristine";
+  fs::create_directories(pristine);
+  fs::copy_file(traj, pristine / "t.h5");
+  fs::copy(traj + ".seg", pristine / "t.h5.seg");
   std::int64_t acknowledged_step = state.step, verified_step = state.step;
   for (int round = 0; round < 30; ++round) {
-    const std::size_t before = segments_of(traj);
+    // a compaction gathers about as many segments as it gathered before: the
+    // trajectory starts again past 200 writes, so the rounds that wait for one
+    // do not wait long
+    if (verified_step > state.step + 2000) {
+      fs::remove_all(traj + ".seg");
+      fs::remove(traj);
+      fs::copy_file(pristine / "t.h5", traj);
+      fs::copy(pristine / "t.h5.seg", traj + ".seg");
+      acknowledged_step = verified_step = state.step;
+    }
     std::int64_t last = -1;  // the child's, from the file at its first write
-    // up to 0.3 s: long enough for a compaction of 64 segments to finish now and then
-    const auto acked = killed_writer(5000 + rng.below(300000), [&](int fd) {
+    const auto acked = killed_writer(kill_at(round, rng, 100000), [&](int fd) {
       if (last < 0) last = TrajectoryFile(traj).snapshot_steps().back();
       static int pipe_fd = -1;  // the seam takes no argument
       pipe_fd = fd;
@@ -173,10 +231,9 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
       return next.step;
     });
     ++kills;
-    interrupted += !acked.empty() && acked.back() == kCompacting;
+    count_compactions(acked, compacted, interrupted);
     for (const auto a : acked)
       if (a != kCompacting) acknowledged_step = a;
-    compacted += segments_of(traj) < before;
     // every committed snapshot is there and intact, each series row once, in
     // order; beyond what was acknowledged or found before, at most the write
     // the kill interrupted (committed by its rename, killed before it returned)
@@ -201,18 +258,23 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
   std::int64_t acknowledged_rows = 0, verified_rows = 0;
   for (int round = 0; round < 30; ++round) {
     std::int64_t next = -1;  // the child's, from the file at its first write
-    const auto acked = killed_writer(5000 + rng.below(300000), [&](int) {
+    const auto acked = killed_writer(kill_at(round, rng, 100000), [&](int fd) {
       const bool exists = fs::exists(results);
       if (next < 0) next = exists ? static_cast<std::int64_t>(read_results(results).results.size()) : 0;
       ReplicaResult row;
       row.fork_step = next;
       row.pulse.omega = 3.0;
       row.norm = row.response = row.dx_top = 1.0;
+      static int pipe_fd = -1;  // the seam takes no argument
+      pipe_fd = fd;
+      results_compaction_starts_for_testing = [] { tell(pipe_fd, kCompacting); };
       write_results(results, exists, "[job]\n", "job.toml", {{"", 1, "traj.h5", 0.005}}, slips, {row}, {}, {});
       return ++next;
     });
     ++kills;
-    if (!acked.empty()) acknowledged_rows = acked.back();
+    count_compactions(acked, results_compacted, results_interrupted);
+    for (const auto a : acked)
+      if (a != kCompacting) acknowledged_rows = a;
     if (!fs::exists(results)) continue;  // killed before its first commit
     const ResultsContent c = read_results(results);
     const auto n = static_cast<std::int64_t>(c.results.size());
@@ -222,12 +284,13 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
     verified_rows = n;
     for (std::int64_t k = 0; k < n; ++k) CHECK(c.results[static_cast<std::size_t>(k)].fork_step == k);
   }
-  WARN(kills << " kills; " << compacted << " of the trajectory's rounds compacted, " << interrupted
-             << " were killed while compacting; " << verified_step
-             << " the trajectory's last step, " << verified_rows << " results rows");
+  WARN(kills << " kills; the trajectory: " << compacted << " compactions done, " << interrupted << " killed inside one, last step "
+             << verified_step << "; the results: " << results_compacted << " done, " << results_interrupted
+             << " killed inside one, " << verified_rows << " rows");
   CHECK(kills >= 50);
   CHECK(compacted > 0);
   CHECK(interrupted > 0);
-  CHECK(verified_rows > 64);  // the results file went through a compaction too
+  CHECK(results_compacted > 0);
+  CHECK(results_interrupted > 0);
   fs::remove_all(dir);
 }
