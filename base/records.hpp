@@ -144,6 +144,23 @@ void for_each_relax_column(Row& r, Visit&& visit) {
   visit("every", r.every);
 }
 
+// How long one unit of work took on the rank that ran it: a fork task
+// (slip, fork step; to_step -1) or a drive task (slip -1, from_step -1 when
+// it prepared the trajectory). What a replay of the sweep reads.
+struct TaskTiming {
+  std::int64_t trajectory = 0, slip = -1, from_step = 0, to_step = -1;
+  double seconds = 0;
+};
+
+template <class Row, class Visit>
+void for_each_timing_column(Row& r, Visit&& visit) {
+  visit("trajectory", r.trajectory);
+  visit("slip", r.slip);
+  visit("from_step", r.from_step);
+  visit("to_step", r.to_step);
+  visit("seconds", r.seconds);
+}
+
 struct FailedTask {
   std::int64_t trajectory = 0, slip = 0, fork_step = 0;
   std::string message;  // any text, newlines included

@@ -142,32 +142,51 @@ class Master {
     return work;
   }
 
-  void driven(const DriveTask& task, const DriveResult& result) {
-    if (campaign_->driven(task, result)) write({});
-  }
-
+  // A result that has arrived joins the next write (flush): every result
+  // that arrives while rank 0 writes goes into one write, so rank 0's cost
+  // per result falls as the workers multiply. A drive's slips are selected at
+  // once; its timing is written for a replay of the sweep.
   void record(const Work& work, WorkResult& result, int rank) {
-    if (const auto* drive = std::get_if<DriveTask>(&work)) return driven(*drive, std::get<DriveResult>(result));
+    if (const auto* drive = std::get_if<DriveTask>(&work)) {
+      const DriveResult& driven = std::get<DriveResult>(result);
+      campaign_->driven(*drive, driven);
+      pending_.timings.push_back({drive->trajectory, -1, drive->from_step, drive->to_step, driven.seconds});
+      return;
+    }
     const Task& task = std::get<Task>(work);
     TaskResult& rows = std::get<TaskResult>(result);
     // each row records the code and host of the rank that computed it
     for (auto& r : rows.rows) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
     for (auto& r : rows.relaxations) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
     replica_steps_ += rows.replica_steps;
-    write(rows);
-    campaign_->completed(task, rows);
+    pending_.timings.push_back({task.trajectory, task.slip, task.fork_step, -1, rows.seconds});
+    pending_.tasks.emplace_back(task, std::move(rows));
   }
   void record_failure(const Work& work, const std::string& message) {
     if (const auto* drive = std::get_if<DriveTask>(&work))
       throw std::runtime_error(job_.trajectories.at(static_cast<std::size_t>(drive->trajectory)).file +
                                ": driving failed: " + message);
     campaign_->failed(std::get<Task>(work), message);
-    write({});
+    pending_.failed = true;
   }
 
-  void write(const TaskResult& result) {
+  // Writes what has arrived since the last write, in one write, then lets
+  // the scheduler see the stored results.
+  void flush() {
+    if (pending_.tasks.empty() && pending_.timings.empty() && !pending_.failed) return;
+    TaskResult all;
+    for (const auto& [task, result] : pending_.tasks) {
+      all.rows.insert(all.rows.end(), result.rows.begin(), result.rows.end());
+      all.relaxations.insert(all.relaxations.end(), result.relaxations.begin(), result.relaxations.end());
+    }
+    write(all, pending_.timings);
+    for (const auto& [task, result] : pending_.tasks) campaign_->completed(task, result);
+    pending_ = {};
+  }
+
+  void write(const TaskResult& result, const std::vector<TaskTiming>& timings = {}) {
     write_results(job_.results, results_exist_, job_.text, job_.origin, campaign_->records(), campaign_->slips(), result.rows,
-                  result.relaxations, campaign_->failures());
+                  result.relaxations, campaign_->failures(), timings);
     results_exist_ = true;
   }
 
@@ -178,9 +197,11 @@ class Master {
     } catch (const std::exception& e) {
       if (std::holds_alternative<DriveTask>(work)) throw;  // a drive's error ends the job, as in `slipfork run`
       record_failure(work, e.what());
+      flush();
       return;
     }
     record(work, *result, 0);
+    flush();
   }
 
   // Rank 0's own work when there are workers: run on a thread while this one
@@ -228,10 +249,12 @@ class Master {
         record_failure(l->work, e.what());
       }
     }
+    flush();
     return true;
   }
 
-  // Takes every result that has arrived and hands out work to idle workers.
+  // Takes every result that has arrived, writes them in one write, and hands
+  // out work to the idle workers.
   void serve() {
     while (true) {
       int flag = 0;
@@ -260,7 +283,9 @@ class Master {
           }
         }
         idle_.push_back(source);
+        continue;  // every message that has arrived first
       }
+      flush();
       while (!idle_.empty()) {
         auto work = next_work();
         if (!work) break;
@@ -272,7 +297,7 @@ class Master {
         MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, drive ? kDrive : kTask, MPI_COMM_WORLD);
         ++in_flight_;
       }
-      if (!flag) return;
+      return;
     }
   }
 
@@ -303,6 +328,11 @@ class Master {
   TaskCache cache_;  // rank 0's forks and references, kept between its tasks
   std::deque<int> idle_;
   std::map<int, Work> assigned_;
+  struct Pending {
+    std::vector<std::pair<Task, TaskResult>> tasks;
+    std::vector<TaskTiming> timings;
+    bool failed = false;  // a task failed: the failures table changed
+  } pending_;  // what arrived since the last write
   std::unique_ptr<Local> local_;  // rank 0's work in progress (with workers)
   int in_flight_ = 0;
   double replica_steps_ = 0;
@@ -352,8 +382,8 @@ int sweep_command(const std::string& job_path, std::ostream& out, bool dry_run, 
     } else {
       int ok = 0;
       MPI_Bcast(&ok, 1, MPI_INT, 0, MPI_COMM_WORLD);
-      if (ok && !dry_run) serve_as_worker(job);
-      else code = kExitBadInput;
+      if (!ok) code = kExitBadInput;
+      else if (!dry_run) serve_as_worker(job);
     }
   } catch (const InputError& e) {
     if (rank == 0) std::fprintf(stderr, "slipfork: %s\n", e.what());

@@ -18,6 +18,7 @@ constexpr std::size_t kCachedForks = 32;
 }  // namespace
 
 TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache) {
+  const auto start = std::chrono::steady_clock::now();
   TaskResult out;
   if (cache.trajectory != task.trajectory) cache = TaskCache{task.trajectory, {}, {}};
   auto cached = cache.forks.find(task.fork_step);
@@ -66,6 +67,7 @@ TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache) {
     out.relaxations.push_back(
         {task.trajectory, task.slip, task.fork_step, fork.time, job.relax->window, job.relax->every, r.lag, r.C, {}});
   }
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
 }
 

@@ -25,6 +25,7 @@ struct TaskResult {
   std::vector<ReplicaResult> rows;
   std::vector<RelaxResult> relaxations;  // none or one
   double replica_steps = 0;
+  double seconds = 0;  // its wall time
 };
 
 // What a rank keeps between its tasks: the forks it replayed and their

@@ -80,7 +80,7 @@ DriveResult decode_driven(const std::vector<double>& v) {
 
 // Variable parts (layers, lags) follow their row, preceded by their count.
 std::vector<double> encode(const TaskResult& t) {
-  std::vector<double> v{t.replica_steps, static_cast<double>(t.rows.size())};
+  std::vector<double> v{t.replica_steps, t.seconds, static_cast<double>(t.rows.size())};
   for (const auto& r : t.rows) {
     for_each_column(r, Writer{v});
     v.insert(v.end(), {r.norm, static_cast<double>(r.layers.size())});
@@ -102,6 +102,7 @@ TaskResult decode_result(const std::vector<double>& v) {
   auto next = [&]() { return v.at(at++); };
   auto next_count = [&]() { return static_cast<std::size_t>(next()); };
   t.replica_steps = next();
+  t.seconds = next();
   t.rows.resize(next_count());
   for (auto& r : t.rows) {
     for_each_column(r, Reader{v, at});

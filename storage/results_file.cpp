@@ -98,6 +98,7 @@ void append_rows(hid_t group, const std::vector<Row>& rows, Walk&& walk) {
 
 auto result_columns = [](auto& r, auto&& visit) { for_each_column(r, visit); };
 auto relax_columns = [](auto& r, auto&& visit) { for_each_relax_column(r, visit); };
+auto timing_columns = [](auto& r, auto&& visit) { for_each_timing_column(r, visit); };
 
 // The parts version 2 added, created empty (a new file) or for the rows a
 // version-1 file already holds (no layers, norm from dx / response).
@@ -308,11 +309,16 @@ void read_rows_of(hid_t file, std::int32_t version, ResultsContent& all) {
       }
     read_provenance(file, "results", c.results);
     read_provenance(file, "relaxations", c.relaxations);
+    if (h5::exists(file, "timings")) {  // files before timings have none
+      Handle timings = h5::open_group(file, "timings");
+      c.timings = read_rows<TaskTiming>(timings, timing_columns);
+    }
   } else {
     for (auto& r : c.results) r.norm = r.dx_top / r.response;
   }
   all.results.insert(all.results.end(), c.results.begin(), c.results.end());
   all.relaxations.insert(all.relaxations.end(), c.relaxations.begin(), c.relaxations.end());
+  all.timings.insert(all.timings.end(), c.timings.begin(), c.timings.end());
 }
 
 
@@ -423,13 +429,13 @@ ResultsContent read_results(const std::string& path) {
 namespace {
 
 // One results file: its identity (write index, id, base segment), the job and
-// its tables, and `rows` and `relaxations` as the rows of this write.
+// its tables from `tables` (job text and origin, trajectories, slips, failed
+// tasks), and the rows, relaxations and timings of `rows` as this write's.
 void write_results_file(const std::string& path, std::int64_t index, std::uint64_t id, const std::string& base,
-                        const std::string& job_text, const std::string& job_origin,
-                        const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
-                        const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
-                        const std::vector<FailedTask>& failed) {
-  const double dt = trajectories.empty() ? 0.0 : trajectories.front().dt;
+                        const ResultsContent& tables, const ResultsContent& rows) {
+  const double dt = tables.trajectories.empty() ? 0.0 : tables.trajectories.front().dt;
+  const std::vector<ReplicaResult>& new_results = rows.results;
+  const std::vector<RelaxResult>& new_relaxations = rows.relaxations;
   h5::write_atomically(path, false, [&](hid_t file) {
     h5::write_string_attribute(file, "format", kResultsFormat);
     h5::write_string_attribute(file, "code_version", code_version());
@@ -446,12 +452,17 @@ void write_results_file(const std::string& path, std::int64_t index, std::uint64
     append_provenance(file, "results", new_results);
     append_provenance(file, "relaxations", new_relaxations);
     h5::write_attribute<std::int32_t>(file, "format_version", kResultsFormatVersion);
-    h5::write_string_attribute(file, "job", job_text);
-    h5::write_string_attribute(file, "job_origin", job_origin);
+    h5::write_string_attribute(file, "job", tables.job_text);
+    h5::write_string_attribute(file, "job_origin", tables.job_origin);
     h5::write_attribute(file, "dt", dt);
-    write_slips(file, slips);
-    write_failed(file, failed);
-    write_trajectories(file, trajectories);
+    write_slips(file, tables.slips);
+    write_failed(file, tables.failed);
+    write_trajectories(file, tables.trajectories);
+    {
+      Handle timings = h5::create_group(file, "timings");
+      create_columns<TaskTiming>(timings, timing_columns);
+      append_rows(timings, rows.timings, timing_columns);
+    }
     if (!new_results.empty()) {
       Handle results = h5::open_group(file, "results");
       append_rows(results, new_results, result_columns);
@@ -492,16 +503,13 @@ void write_results_file(const std::string& path, std::int64_t index, std::uint64
 // Every row in one new file, committed by its rename; its fresh results_id
 // and write index 0 make any segment left over from before foreign to it, so
 // a kill before the folder is removed loses nothing and doubles nothing.
-void compact(const std::string& path, const std::string& job_text, const std::string& job_origin,
-             const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
-             const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
-             const std::vector<FailedTask>& failed) {
+void compact(const std::string& path, const ResultsContent& tables, const ResultsContent& rows) {
   if (results_compaction_starts_for_testing) results_compaction_starts_for_testing();
   ResultsContent all = read_results(path);
-  all.results.insert(all.results.end(), new_results.begin(), new_results.end());
-  all.relaxations.insert(all.relaxations.end(), new_relaxations.begin(), new_relaxations.end());
-  write_results_file(path, 0, new_results_id(), "", job_text, job_origin, trajectories, slips, all.results, all.relaxations,
-                     failed);
+  all.results.insert(all.results.end(), rows.results.begin(), rows.results.end());
+  all.relaxations.insert(all.relaxations.end(), rows.relaxations.begin(), rows.relaxations.end());
+  all.timings.insert(all.timings.end(), rows.timings.begin(), rows.timings.end());
+  write_results_file(path, 0, new_results_id(), "", tables, all);
   h5::remove_segments(path);
 }
 
@@ -510,7 +518,16 @@ void compact(const std::string& path, const std::string& job_text, const std::st
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
                    const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
-                   const std::vector<FailedTask>& failed) {
+                   const std::vector<FailedTask>& failed, const std::vector<TaskTiming>& new_timings) {
+  ResultsContent tables, rows;
+  tables.job_text = job_text;
+  tables.job_origin = job_origin;
+  tables.trajectories = trajectories;
+  tables.slips = slips;
+  tables.failed = failed;
+  rows.results = new_results;
+  rows.relaxations = new_relaxations;
+  rows.timings = new_timings;
   // Each write makes a new small file with the rows of this write (and the
   // slips, failed tasks and job, replaced), after hard-linking the previous
   // one into PATH.seg/ as the segment of its write index: nothing written
@@ -530,7 +547,7 @@ void write_results(const std::string& path, bool exists, const std::string& job_
       }
     }
     if (info.index + 1 >= kCompactAfter) {
-      compact(path, job_text, job_origin, trajectories, slips, new_results, new_relaxations, failed);
+      compact(path, tables, rows);
       return;
     }
     const std::string name = segment_name(info.index);
@@ -543,13 +560,13 @@ void write_results(const std::string& path, bool exists, const std::string& job_
     std::filesystem::remove_all(h5::segment_dir(path), ignored);  // another results file's segments
     id = new_results_id();
   }
-  write_results_file(path, index, id, base, job_text, job_origin, trajectories, slips, new_results, new_relaxations, failed);
+  write_results_file(path, index, id, base, tables, rows);
 }
 
 void compact_results(const std::string& path) {
   const ResultsContent c = read_results(path);
   if (!std::filesystem::exists(h5::segment_dir(path))) return;
-  compact(path, c.job_text, c.job_origin, c.trajectories, c.slips, {}, {}, c.failed);
+  compact(path, c, ResultsContent{});
 }
 
 }  // namespace slipfork

@@ -33,6 +33,7 @@ struct ResultsContent {
   std::vector<ReplicaResult> results;
   std::vector<RelaxResult> relaxations;
   std::vector<FailedTask> failed;
+  std::vector<TaskTiming> timings;  // every unit of work that ended (none in files before them)
 };
 
 // Reads a results file; InputError naming the file when it is not one.
@@ -44,7 +45,7 @@ ResultsContent read_results(const std::string& path);
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
                    const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,
-                   const std::vector<FailedTask>& failed);
+                   const std::vector<FailedTask>& failed, const std::vector<TaskTiming>& new_timings = {});
 // Gathers every segment's rows into PATH itself, one file, and removes
 // PATH.seg/ (a kill at any moment leaves either version, complete).
 void compact_results(const std::string& path);

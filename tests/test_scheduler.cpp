@@ -204,7 +204,7 @@ TEST_CASE("forks.refine adds the same fork times whatever the order tasks comple
   CHECK(in_order.size() == grid.size() * job.kinds.size() * job.omegas.size() + refined);
 }
 
-TEST_CASE("a replay on P workers takes the ceiling of tasks over P durations", "[scheduler]") {
+TEST_CASE("a replay on P workers takes the ceiling of tasks over P durations and batches rank 0's writes", "[scheduler]") {
   const SweepJob job = scheduler_job();
   Scheduler s(job, kDt);
   s.select(slip_at(0, 20.0, 0.1), 1000000);
@@ -225,6 +225,13 @@ TEST_CASE("a replay on P workers takes the ceiling of tasks over P durations", "
   const std::int64_t first_fork = fork_steps(job, first_slip.t_start, first_slip.window_start, kDt).front();
   const auto one_long = [&](const Task& t) { return t.fork_step == first_fork ? 100.0 : 1.0; };
   CHECK(replay(s, 1000, one_long, outcome).wall == 100.0);
+  // rank 0 writes each result before its worker goes on: one worker waits for
+  // every write; as many workers as tasks end together and share one write
+  CHECK(replay(s, 1, unit, outcome, 0.25).wall == Approx(static_cast<double>(tasks) * 2.25).epsilon(1e-12));
+  CHECK(replay(s, static_cast<int>(tasks), unit, outcome, 0.25).wall == 2.25);
+  // a result that arrives while rank 0 writes waits for the next write
+  const auto staggered = [&](const Task& t) { return t.fork_step == first_fork ? 2.0 : 2.1; };
+  CHECK(replay(s, static_cast<int>(tasks), staggered, outcome, 0.25).wall == Approx(2.5).epsilon(1e-12));
 }
 
 TEST_CASE("pulses.refine closes in on each peak with the same frequencies in any order and resumed", "[scheduler]") {
