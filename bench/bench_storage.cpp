@@ -70,6 +70,15 @@ void report(const char* what, std::size_t n, const std::vector<double>& sequenti
               what, a.mean, a.median, n, b.mean, b.median, b.mean / a.mean, b.median / a.median);
   std::printf("%s, paired:     write 11: mean %.3f ms, median %.3f ms; write %zu: mean %.3f ms, median %.3f ms; ratio mean %.3f, median %.3f\n",
               what, pa.mean, pa.median, n + 1, pb.mean, pb.median, pb.mean / pa.mean, pb.median / pa.median);
+  // every write, the compactions among them included: the cost per write in the long run
+  const auto mean_of = [&sequential](std::size_t from, std::size_t to) {
+    double sum = 0;
+    for (std::size_t k = from; k < to; ++k) sum += sequential[k];
+    return sum / static_cast<double>(to - from);
+  };
+  const double slowest = *std::max_element(sequential.begin(), sequential.end());
+  std::printf("%s, every write (compactions included): first half mean %.3f ms, second half mean %.3f ms, slowest %.1f ms\n", what,
+              mean_of(0, sequential.size() / 2), mean_of(sequential.size() / 2, sequential.size()), slowest);
 }
 
 }  // namespace

@@ -25,8 +25,8 @@ using h5::Handle;
 // chunks, so a file is not mostly empty chunk space.
 constexpr hsize_t kChunk = 256;
 
-// A write after this many segments gathers every row into one file instead,
-// so a running job's results are at most this many files.
+// A write that finds this many segments, and as many as the writes gathered
+// before, gathers every row into one file instead.
 constexpr std::int64_t kCompactAfter = 64;
 
 // How a column is stored: enums as int32, the others as they are.
@@ -333,6 +333,7 @@ std::vector<std::int64_t> segment_indices(const std::string& path) { return h5::
 
 struct MainInfo {
   std::int32_t version = 0;
+  std::int64_t gathered = 0;  // writes the last compaction gathered
   std::int64_t index = 0;  // this file's write number (0 for files before segments)
   std::uint64_t id = 0;
   std::string base;
@@ -344,6 +345,7 @@ MainInfo main_info(hid_t file) {
   if (H5Aexists(file, "write_index") > 0) m.index = h5::read_attribute<std::int64_t>(file, "write_index");
   if (H5Aexists(file, "results_id") > 0) m.id = h5::read_attribute<std::uint64_t>(file, "results_id");
   if (H5Aexists(file, "base_segment") > 0) m.base = h5::read_string_attribute(file, "base_segment");
+  if (H5Aexists(file, "gathered") > 0) m.gathered = h5::read_attribute<std::int64_t>(file, "gathered");
   return m;
 }
 
@@ -432,7 +434,7 @@ namespace {
 // its tables from `tables` (job text and origin, trajectories, slips, failed
 // tasks), and the rows, relaxations and timings of `rows` as this write's.
 void write_results_file(const std::string& path, std::int64_t index, std::uint64_t id, const std::string& base,
-                        const ResultsContent& tables, const ResultsContent& rows) {
+                        std::int64_t gathered, const ResultsContent& tables, const ResultsContent& rows) {
   const double dt = tables.trajectories.empty() ? 0.0 : tables.trajectories.front().dt;
   const std::vector<ReplicaResult>& new_results = rows.results;
   const std::vector<RelaxResult>& new_relaxations = rows.relaxations;
@@ -442,6 +444,7 @@ void write_results_file(const std::string& path, std::int64_t index, std::uint64
     h5::write_attribute<std::int64_t>(file, "write_index", index);
     h5::write_attribute<std::uint64_t>(file, "results_id", id);
     if (!base.empty()) h5::write_string_attribute(file, "base_segment", base);
+    if (gathered > 0) h5::write_attribute<std::int64_t>(file, "gathered", gathered);
     {
       Handle results = h5::create_group(file, "results");
       create_columns<ReplicaResult>(results, result_columns);
@@ -503,13 +506,13 @@ void write_results_file(const std::string& path, std::int64_t index, std::uint64
 // Every row in one new file, committed by its rename; its fresh results_id
 // and write index 0 make any segment left over from before foreign to it, so
 // a kill before the folder is removed loses nothing and doubles nothing.
-void compact(const std::string& path, const ResultsContent& tables, const ResultsContent& rows) {
+void compact(const std::string& path, std::int64_t writes, const ResultsContent& tables, const ResultsContent& rows) {
   if (results_compaction_starts_for_testing) results_compaction_starts_for_testing();
   ResultsContent all = read_results(path);
   all.results.insert(all.results.end(), rows.results.begin(), rows.results.end());
   all.relaxations.insert(all.relaxations.end(), rows.relaxations.begin(), rows.relaxations.end());
   all.timings.insert(all.timings.end(), rows.timings.begin(), rows.timings.end());
-  write_results_file(path, 0, new_results_id(), "", tables, all);
+  write_results_file(path, 0, new_results_id(), "", writes, tables, all);
   h5::remove_segments(path);
 }
 
@@ -532,7 +535,7 @@ void write_results(const std::string& path, bool exists, const std::string& job_
   // slips, failed tasks and job, replaced), after hard-linking the previous
   // one into PATH.seg/ as the segment of its write index: nothing written
   // before is copied, and the rename of the new file commits (docs/files.md).
-  std::int64_t index = 0;
+  std::int64_t index = 0, gathered = 0;
   std::string base;
   std::uint64_t id = 0;
   if (exists) {
@@ -546,10 +549,15 @@ void write_results(const std::string& path, bool exists, const std::string& job_
         throw InputError(path + ": not slipfork sweep results (" + e.what() + ")");
       }
     }
-    if (info.index + 1 >= kCompactAfter) {
-      compact(path, tables, rows);
+    // gathered once the segments are at least kCompactAfter and at least the
+    // writes gathered before: each row is copied about twice in all, so a
+    // write's cost does not grow with the file
+    const std::int64_t segments = info.index + 1;
+    if (segments >= kCompactAfter && segments >= info.gathered) {
+      compact(path, info.gathered + segments + 1, tables, rows);
       return;
     }
+    gathered = info.gathered;
     const std::string name = segment_name(info.index);
     h5::keep_as_segment(path, h5::segment_dir(path), name);
     index = info.index + 1;
@@ -560,13 +568,20 @@ void write_results(const std::string& path, bool exists, const std::string& job_
     std::filesystem::remove_all(h5::segment_dir(path), ignored);  // another results file's segments
     id = new_results_id();
   }
-  write_results_file(path, index, id, base, tables, rows);
+  write_results_file(path, index, id, base, gathered, tables, rows);
 }
 
 void compact_results(const std::string& path) {
   const ResultsContent c = read_results(path);
   if (!std::filesystem::exists(h5::segment_dir(path))) return;
-  compact(path, c, ResultsContent{});
+  std::int64_t writes = 0;
+  {
+    h5::QuietErrors quiet;
+    Handle file = open_hdf5(path);
+    const MainInfo info = main_info(file);
+    writes = info.gathered + info.index + 1;
+  }
+  compact(path, writes, c, ResultsContent{});
 }
 
 }  // namespace slipfork

@@ -41,7 +41,8 @@ ResultsContent read_results(const std::string& path);
 // Creates the file, or rewrites it with `slips` and `failed` replaced and
 // `new_results` and `new_relaxations` appended (atomically either way).
 // `trajectories` (not empty) replaces the stored list; the file's `dt` is the first one's.
-// After 63 segments a write gathers every row into one file (compact_results).
+// A write that finds 64 segments or more, and at least as many as the writes
+// gathered before, gathers every row into one file (compact_results).
 void write_results(const std::string& path, bool exists, const std::string& job_text, const std::string& job_origin,
                    const std::vector<TrajectoryRecord>& trajectories, const std::vector<SlipRecord>& slips,
                    const std::vector<ReplicaResult>& new_results, const std::vector<RelaxResult>& new_relaxations,

@@ -74,6 +74,7 @@ struct MainInfo {
   std::vector<std::int64_t> steps;
   std::uint64_t id = 0;
   std::string base;
+  std::int64_t gathered = 0;  // snapshots the last compaction gathered (attribute `gathered`; 0: none)
   std::int64_t min_step() const { return steps.empty() ? std::numeric_limits<std::int64_t>::min() : steps.front(); }
   std::int64_t max_step() const { return steps.empty() ? std::numeric_limits<std::int64_t>::min() : steps.back(); }
 };
@@ -93,6 +94,7 @@ MainInfo main_info(hid_t file) {
   info.steps = steps_in(file);
   if (H5Aexists(file, "trajectory_id") > 0) info.id = h5::read_attribute<std::uint64_t>(file, "trajectory_id");
   if (H5Aexists(file, "base_segment") > 0) info.base = h5::read_string_attribute(file, "base_segment");
+  if (H5Aexists(file, "gathered") > 0) info.gathered = h5::read_attribute<std::int64_t>(file, "gathered");
   return info;
 }
 
@@ -541,14 +543,8 @@ void TrajectoryFile::append(const std::string& path, std::int64_t keep_until_ste
   // Gathered when the segments outnumber what the main file gathered before
   // (and are at least kCompactAfter): each snapshot is copied about twice in
   // all, so an append's cost does not grow with the trajectory.
-  if (const std::size_t segments = segment_steps(path).size(); segments >= kCompactAfter) {
-    std::size_t gathered = 0;
-    if (!base.empty()) {
-      Handle b = open_file(segment_path(path, base));
-      gathered = steps_in(b).size();
-    }
-    if (segments >= gathered) compact(path);
-  }
+  const std::size_t segments = segment_steps(path).size();
+  if (segments >= kCompactAfter && static_cast<std::int64_t>(segments) >= info.gathered) compact(path);
 }
 
 void TrajectoryFile::compact(const std::string& path) {
@@ -567,6 +563,10 @@ void TrajectoryFile::compact(const std::string& path) {
     if (H5Ocopy(old, "scene", file, "scene", H5P_DEFAULT, H5P_DEFAULT) < 0) throw h5::Error("HDF5: cannot copy the scene");
     h5::write_attribute<std::int32_t>(file, "format_version", kTrajectoryFormatVersion);
     h5::write_attribute<std::uint64_t>(file, "trajectory_id", new_trajectory_id());
+    // carried by every later main file (their root attributes are copied), so
+    // an append knows it without opening what was gathered
+    if (H5Aexists(file, "gathered") > 0) H5Adelete(file, "gathered");
+    h5::write_attribute<std::int64_t>(file, "gathered", static_cast<std::int64_t>(steps.size()));
     Handle series = h5::create_group(file, "series");
     Series copy = rows;
     h5::create_extendible<std::int64_t>(series, "step", kSeriesChunk);

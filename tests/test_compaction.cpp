@@ -149,7 +149,7 @@ TEST_CASE("a compacted trajectory holds the same bits, resumes as the segments d
   fs::remove_all(dir);
 }
 
-TEST_CASE("results stay below 64 segments, and a compacted file holds every row once", "[compaction]") {
+TEST_CASE("results stay within half their writes in segments, and a compacted file holds every row once", "[compaction]") {
   const fs::path dir = scratch_dir("compaction_results");
   const std::string path = (dir / "results.h5").string();
   const std::vector<SlipRecord> slips{{0, 0, 1.0, 2.0, 0.1, NAN}};
@@ -163,7 +163,10 @@ TEST_CASE("results stay below 64 segments, and a compacted file holds every row 
     write_results(path, task > 0, "[job]\n", "job.toml", {{"", 1, "traj.h5", 0.005}}, slips, {row}, {}, {});
     most = std::max(most, segments_of(path));
   }
-  CHECK(most == 63);
+  // gathered at 64 segments, then once they are as many as the writes gathered
+  // before: never more than half the writes (and 64) apart from the gathered file
+  CHECK(most >= 63);
+  CHECK(most <= 76);
   auto check_rows = [](const ResultsContent& c) {
     REQUIRE(c.results.size() == 150);
     std::set<std::int64_t> steps;
@@ -257,6 +260,11 @@ TEST_CASE("kill -9 at random moments of appends and compactions loses nothing co
   const std::vector<SlipRecord> slips{{0, 0, 1.0, 2.0, 0.1, NAN}};
   std::int64_t acknowledged_rows = 0, verified_rows = 0;
   for (int round = 0; round < 30; ++round) {
+    if (verified_rows > 300) {  // as the trajectory: a new file, so compactions come soon
+      fs::remove_all(results + ".seg");
+      fs::remove(results);
+      acknowledged_rows = verified_rows = 0;
+    }
     std::int64_t next = -1;  // the child's, from the file at its first write
     const auto acked = killed_writer(kill_at(round, rng, 100000), [&](int fd) {
       const bool exists = fs::exists(results);
