@@ -90,6 +90,24 @@ void per_trajectory(const ResultsContent& c, bool campaign, std::ostream& out,
 
 bool is_campaign(const ResultsContent& c) { return parse_job(c.job_text, c.job_origin).campaign; }
 
+// The frequency grid (every omega some fork has, ascending) and
+// responses[fork][omega], NaN where a fork lacks one: what the resonance
+// estimates take, from fork -> omega -> response.
+template <class ByFork>
+std::pair<std::vector<double>, std::vector<std::vector<double>>> response_matrix(const ByFork& by_fork) {
+  std::set<double> grid;
+  for (const auto& [fork, by_omega] : by_fork)
+    for (const auto& [omega, response] : by_omega) grid.insert(omega);
+  std::vector<double> omegas(grid.begin(), grid.end());
+  std::vector<std::vector<double>> responses;
+  for (const auto& [fork, by_omega] : by_fork) {
+    std::vector<double> row;
+    for (const double omega : omegas) row.push_back(by_omega.count(omega) ? by_omega.at(omega) : NAN);
+    responses.push_back(std::move(row));
+  }
+  return {std::move(omegas), std::move(responses)};
+}
+
 std::string number(const std::optional<double>& v) {
   if (!v) return "";
   char text[32];
@@ -271,16 +289,7 @@ void write_resonance_of(const ResultsContent& c, bool curve, std::ostream& out) 
   char line[512];
   for (const auto& [key, by_time] : groups) {
     const auto& [trajectory, slip, kind, shape, alpha] = key;
-    std::set<double> grid;
-    for (const auto& [t, by_omega] : by_time)
-      for (const auto& [omega, r] : by_omega) grid.insert(omega);
-    const std::vector<double> omegas(grid.begin(), grid.end());
-    std::vector<std::vector<double>> responses;
-    for (const auto& [t, by_omega] : by_time) {
-      std::vector<double> row;
-      for (const double omega : omegas) row.push_back(by_omega.count(omega) ? by_omega.at(omega) : NAN);
-      responses.push_back(std::move(row));
-    }
+    const auto [omegas, responses] = response_matrix(by_time);
     if (curve) {
       const ResonanceCurve rc = average_over_forks(omegas, responses);
       for (std::size_t k = 0; k < rc.omega.size(); ++k) {
@@ -350,19 +359,9 @@ void write_ensemble_resonance(const ResultsContent& c, bool per_seed, std::ostre
   };
   std::map<Group, Estimate> estimates;
   for (const auto& [group, by_fork] : groups) {
-    std::set<double> grid;
     std::set<std::int64_t> slips;
-    for (const auto& [fork, by_omega] : by_fork) {
-      slips.insert(fork.first);
-      for (const auto& [omega, response] : by_omega) grid.insert(omega);
-    }
-    const std::vector<double> omegas(grid.begin(), grid.end());
-    std::vector<std::vector<double>> responses;
-    for (const auto& [fork, by_omega] : by_fork) {
-      std::vector<double> row;
-      for (const double omega : omegas) row.push_back(by_omega.count(omega) ? by_omega.at(omega) : NAN);
-      responses.push_back(std::move(row));
-    }
+    for (const auto& [fork, by_omega] : by_fork) slips.insert(fork.first);
+    const auto [omegas, responses] = response_matrix(by_fork);
     estimates[group] = {slips.size(), responses.size(), estimate_resonance(omegas, responses)};
   }
   std::ostringstream rows;
