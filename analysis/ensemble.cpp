@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
+#include <map>
 
 #include "analysis/splitmix.hpp"
 
@@ -68,6 +70,61 @@ OverSeeds over_seeds(const std::vector<std::vector<double>>& per_seed) {
   std::sort(means.begin(), means.end());
   out.ci95_low = quantile(means, 0.025);
   out.ci95_high = quantile(means, 0.975);
+  return out;
+}
+
+namespace {
+
+// Least-squares slope of ln y on ln x; NaN without two distinct x.
+double log_slope(const std::vector<const ScalingPoint*>& points) {
+  double sx = 0, sy = 0;
+  for (const auto* p : points) {
+    sx += std::log(p->x);
+    sy += std::log(p->y);
+  }
+  const double n = static_cast<double>(points.size());
+  const double mx = sx / n, my = sy / n;
+  double sxx = 0, sxy = 0;
+  for (const auto* p : points) {
+    const double dx = std::log(p->x) - mx;
+    sxx += dx * dx;
+    sxy += dx * (std::log(p->y) - my);
+  }
+  return points.size() >= 2 && sxx > 0 ? sxy / sxx : std::numeric_limits<double>::quiet_NaN();
+}
+
+}  // namespace
+
+PowerLaw power_law_over_seeds(const std::vector<ScalingPoint>& points) {
+  std::map<std::int64_t, std::vector<const ScalingPoint*>> by_seed;
+  for (const auto& p : points)
+    if (std::isfinite(p.x) && std::isfinite(p.y) && p.x > 0 && p.y > 0) by_seed[p.seed].push_back(&p);
+  PowerLaw out;
+  std::vector<const ScalingPoint*> all;
+  std::vector<const std::vector<const ScalingPoint*>*> seeds;
+  for (const auto& [seed, members] : by_seed) {
+    all.insert(all.end(), members.begin(), members.end());
+    seeds.push_back(&members);
+  }
+  out.points = all.size();
+  out.seeds = seeds.size();
+  out.exponent = log_slope(all);
+  if (seeds.size() < 2 || !std::isfinite(out.exponent)) return out;
+  SplitMix64 rng(kSeed);
+  std::vector<double> slopes;
+  for (int b = 0; b < kResamples; ++b) {
+    std::vector<const ScalingPoint*> drawn;
+    for (std::size_t k = 0; k < seeds.size(); ++k) {
+      const auto& members = *seeds[rng.below(seeds.size())];
+      drawn.insert(drawn.end(), members.begin(), members.end());
+    }
+    const double slope = log_slope(drawn);
+    if (std::isfinite(slope)) slopes.push_back(slope);
+  }
+  if (slopes.empty()) return out;
+  std::sort(slopes.begin(), slopes.end());
+  out.ci95_low = quantile(slopes, 0.025);
+  out.ci95_high = quantile(slopes, 0.975);
   return out;
 }
 

@@ -4,6 +4,7 @@
 // trajectory are not independent of each other.
 #pragma once
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -25,5 +26,22 @@ struct OverSeeds {
 
 // NaN values are missing ones (a seed without an estimate); pure.
 OverSeeds over_seeds(const std::vector<std::vector<double>>& per_seed);
+
+// y = A x^b over trajectories (x, y > 0 and finite; others left out), b by
+// least squares in ln x, ln y over every point; its 95% interval the 2.5% and
+// 97.5% points of b over 10000 resamples of the seeds (a seed's points, one
+// per variant, drawn together; fixed-seed splitmix64); NaN where fewer than
+// 2 distinct x remain (a resample too: it is left out of the percentiles).
+struct PowerLaw {
+  std::size_t points = 0, seeds = 0;
+  double exponent = std::numeric_limits<double>::quiet_NaN();
+  double ci95_low = std::numeric_limits<double>::quiet_NaN();
+  double ci95_high = std::numeric_limits<double>::quiet_NaN();
+};
+struct ScalingPoint {
+  std::int64_t seed;
+  double x, y;
+};
+PowerLaw power_law_over_seeds(const std::vector<ScalingPoint>& points);
 
 }  // namespace slipfork

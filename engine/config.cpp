@@ -257,6 +257,18 @@ std::vector<std::string> differing_keys(const Config& a, const Config& b) {
   return out;
 }
 
+std::optional<double> numeric_value(const Config& config, const std::string& key) {
+  Config resolved = config;
+  resolved.contact.kt = config.kt_resolved();
+  for (const auto& e : entries()) {
+    if (e.info.name != key) continue;
+    if (std::holds_alternative<IntRef>(e.ref)) return static_cast<double>(std::get<IntRef>(e.ref)(resolved));
+    if (std::holds_alternative<NumRef>(e.ref)) return std::get<NumRef>(e.ref)(resolved);
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
+
 void validate(const Config& c) {
   // The neighbour stencil needs at least three cells across each periodic
   // direction, so a pair is never found through two images.

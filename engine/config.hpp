@@ -3,6 +3,7 @@
 #pragma once
 #include <cstdint>
 #include <stdexcept>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -92,6 +93,9 @@ Config parse_config_text(const std::string& toml_text, const std::string& origin
 std::string to_toml(const Config& config);
 // Keys whose values differ between two configurations.
 std::vector<std::string> differing_keys(const Config& a, const Config& b);
+// The value of a numeric key (integer or number, kt resolved); none for an
+// unknown key or a string one.
+std::optional<double> numeric_value(const Config& config, const std::string& key);
 // Throws InputError for out-of-range values; also checks the scene fits the box.
 void validate(const Config& config);
 

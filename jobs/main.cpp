@@ -102,6 +102,12 @@ int main(int argc, char** argv) {
                       "over a campaign's seeds: variant,kind,shape,alpha,omega,seeds,slips,slips_with_dt_a,dt_a,ci95_low,ci95_high");
   table_cmd->add_flag("--profiles", table.profiles, "print the layer profiles: slip,kind,shape,alpha,omega,t,z,dx,response");
 
+  std::string scaling_path, scaling_key;
+  auto* scaling_cmd = app.add_subcommand(
+      "scaling", "the exponent of omega_tr against a scene key over a campaign: CSV kind,shape,alpha,key,...,exponent,ci95_low,ci95_high");
+  scaling_cmd->add_option("results", scaling_path, "results file of a campaign")->required();
+  scaling_cmd->add_option("--key", scaling_key, "the scene key the variants change (contact.kn; grains.n: against the measured W)")
+      ->required();
   ResonanceOptions resonance;
   auto* resonance_cmd = app.add_subcommand(
       "resonance", "the triggering frequency per slip, kind, shape and alpha: CSV slip,kind,shape,alpha,omega_tr,omega_tr_err,...");
@@ -135,7 +141,7 @@ int main(int argc, char** argv) {
   const auto known = app.get_subcommands([](const CLI::App*) { return true; });
   if (argc > 1 && argv[1][0] != '-' &&
       std::none_of(known.begin(), known.end(), [&](const CLI::App* sub) { return sub->get_name() == argv[1]; })) {
-    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, profile, sweep, table, resonance, spectra or status)\n";
+    std::cerr << "slipfork: unknown command '" << argv[1] << "' (expected run, slips, series, info, export, fork, relax, profile, sweep, table, resonance, scaling, spectra or status)\n";
     return kExitBadInput;
   }
   try {
@@ -157,6 +163,7 @@ int main(int argc, char** argv) {
                            parse_replica_mode(sweep_replicas, "--replicas") == ReplicaMode::Solo);
     if (*table_cmd) return table_command(table, std::cout);
     if (*resonance_cmd) return resonance_command(resonance, std::cout);
+    if (*scaling_cmd) return scaling_command(scaling_path, scaling_key, std::cout);
     if (*spectra_cmd) return spectra_command(spectra_path, spectra_omega, std::cout);
     if (*status_cmd) return status_command(status_path, std::cout);
     if (*relax_cmd) return relax_command(relax, std::cout);

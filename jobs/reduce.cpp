@@ -16,6 +16,7 @@
 #include "analysis/spectrum.hpp"
 #include "jobs/choices.hpp"
 #include "jobs/job.hpp"
+#include "storage/trajectory_file.hpp"
 #include "replica/perturbation.hpp"
 
 namespace slipfork {
@@ -347,23 +348,33 @@ std::string interval_fields(const OverSeeds& e) {
   return value(e.mean) + "," + value(e.sem) + "," + value(e.ci95_low) + "," + value(e.ci95_high);
 }
 
-void write_ensemble_resonance(const ResultsContent& c, bool per_seed, std::ostream& out) {
+// (trajectory, kind, shape, alpha)
+using SeedGroup = std::tuple<std::int64_t, PulseKind, PulseShape, double>;
+struct SeedEstimate {
+  std::size_t slips = 0, forks = 0;
+  Resonance r;
+};
+
+// Each trajectory's omega_tr per kind, shape and alpha, from the responses
+// before all its slips (the forks of every slip averaged together).
+std::map<SeedGroup, SeedEstimate> seed_estimates(const ResultsContent& c) {
   // (trajectory, kind, shape, alpha) -> (slip, fork time) -> omega -> response
-  using Group = std::tuple<std::int64_t, PulseKind, PulseShape, double>;
-  std::map<Group, std::map<std::pair<std::int64_t, double>, std::map<double, double>>> groups;
+  std::map<SeedGroup, std::map<std::pair<std::int64_t, double>, std::map<double, double>>> groups;
   for (const auto& [key, by_time] : curves_before_slips(c))
     for (const auto& [t, r] : by_time) groups[{key.trajectory, key.kind, key.shape, key.alpha}][{key.slip, t}][key.omega] = r->response;
-  struct Estimate {
-    std::size_t slips = 0, forks = 0;
-    Resonance r;
-  };
-  std::map<Group, Estimate> estimates;
+  std::map<SeedGroup, SeedEstimate> estimates;
   for (const auto& [group, by_fork] : groups) {
     std::set<std::int64_t> slips;
     for (const auto& [fork, by_omega] : by_fork) slips.insert(fork.first);
     const auto [omegas, responses] = response_matrix(by_fork);
     estimates[group] = {slips.size(), responses.size(), estimate_resonance(omegas, responses)};
   }
+  return estimates;
+}
+
+void write_ensemble_resonance(const ResultsContent& c, bool per_seed, std::ostream& out) {
+  using Group = SeedGroup;
+  const std::map<SeedGroup, SeedEstimate> estimates = seed_estimates(c);
   std::ostringstream rows;
   char line[512];
   if (per_seed) {
@@ -433,7 +444,53 @@ void write_ensemble_table(const ResultsContent& c, const SweepJob& job, double b
   out << rows.str();
 }
 
+void write_scaling(const ResultsContent& c, const SweepJob& job, const std::string& key, std::ostream& out) {
+  // x per trajectory: the key's value in its scene, or for grains.n its measured mean W
+  std::vector<double> x;
+  for (std::size_t k = 0; k < c.trajectories.size(); ++k) {
+    if (key == "grains.n") {
+      const Series s = TrajectoryFile(c.trajectories[k].file).series();
+      double sum = 0;
+      for (const double w : s.W) sum += w;
+      x.push_back(s.W.empty() ? NAN : sum / static_cast<double>(s.W.size()));
+      continue;
+    }
+    const TrajectorySpec& spec = job.trajectories.at(k);
+    const Config scene = spec.scene ? *spec.scene : TrajectoryFile(spec.file).header().config;
+    const auto value = numeric_value(scene, key);
+    if (!value) throw InputError("--key '" + key + "': expected a numeric configuration key (docs/configuration.md)");
+    x.push_back(*value);
+  }
+  std::map<std::tuple<PulseKind, PulseShape, double>, std::vector<ScalingPoint>> fits;
+  std::map<std::tuple<PulseKind, PulseShape, double>, std::set<std::string>> variants;
+  for (const auto& [group, e] : seed_estimates(c)) {
+    const auto& [trajectory, kind, shape, alpha] = group;
+    const TrajectoryRecord& t = c.trajectories.at(static_cast<std::size_t>(trajectory));
+    fits[{kind, shape, alpha}].push_back({t.seed, x.at(static_cast<std::size_t>(trajectory)), e.r.omega_tr.value_or(NAN)});
+    variants[{kind, shape, alpha}].insert(t.variant);
+  }
+  std::ostringstream rows;
+  rows << "kind,shape,alpha,key,variants,seeds,points,exponent,ci95_low,ci95_high\n";
+  char line[512];
+  const auto value = [](double v) { return std::isfinite(v) ? number(v) : std::string(); };
+  for (const auto& [group, points] : fits) {
+    const auto& [kind, shape, alpha] = group;
+    const PowerLaw p = power_law_over_seeds(points);
+    std::snprintf(line, sizeof line, "%s,%.10g,%s,%zu,%zu,%zu,%s,%s,%s\n", names(kind, shape).c_str(), alpha, key.c_str(),
+                  variants[group].size(), p.seeds, p.points, value(p.exponent).c_str(), value(p.ci95_low).c_str(),
+                  value(p.ci95_high).c_str());
+    rows << line;
+  }
+  out << rows.str();
+}
+
 }  // namespace
+
+int scaling_command(const std::string& path, const std::string& key, std::ostream& out) {
+  const ResultsContent c = read_results(path);
+  write_scaling(c, parse_job(c.job_text, c.job_origin), key, out);
+  return 0;
+}
 
 int resonance_command(const ResonanceOptions& o, std::ostream& out) {
   if (o.per_seed && !o.ensemble) throw InputError("--per-seed needs --ensemble");

@@ -48,6 +48,12 @@ struct ResonanceOptions {
   bool curve = false, ensemble = false, per_seed = false;
 };
 int resonance_command(const ResonanceOptions& options, std::ostream& out);
+// kind,shape,alpha,key,variants,seeds,points,exponent,ci95_low,ci95_high: the
+// exponent b of omega_tr ~ x^b over a campaign's trajectories, x the key's
+// value in each trajectory's scene (for grains.n its measured mean W), each
+// trajectory's omega_tr as resonance --ensemble has it, the interval from
+// resampling seeds (analysis/ensemble.hpp).
+int scaling_command(const std::string& path, const std::string& key, std::ostream& out);
 // slip,t,omega,psd: the PSD of every relaxation replica (at one omega when given).
 int spectra_command(const std::string& path, std::optional<double> omega, std::ostream& out);
 

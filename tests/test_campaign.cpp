@@ -32,7 +32,7 @@ JobSpec campaign_job() {
 }
 
 struct Outputs {
-  std::string sweep, table, ensemble_table, resonance, ensemble, per_seed;
+  std::string sweep, table, ensemble_table, resonance, ensemble, per_seed, scaling;
   ResultsContent content;
 };
 
@@ -41,7 +41,8 @@ Outputs outputs_of(const fs::path& dir, const std::string& sweep_out) {
   o.sweep = sweep_out;
   for (auto [text, args] : {std::pair{&o.table, "table results.h5"}, std::pair{&o.ensemble_table, "table --ensemble results.h5"},
                             std::pair{&o.resonance, "resonance results.h5"}, std::pair{&o.ensemble, "resonance --ensemble results.h5"},
-                            std::pair{&o.per_seed, "resonance --ensemble --per-seed results.h5"}}) {
+                            std::pair{&o.per_seed, "resonance --ensemble --per-seed results.h5"},
+                            std::pair{&o.scaling, "scaling results.h5 --key contact.kn"}}) {
     const Outcome r = slipfork_in(dir, args);
     INFO(args << "\n" << r.err);
     REQUIRE(r.code == 0);
@@ -76,6 +77,7 @@ void check_same_outputs(const Outputs& a, const Outputs& b) {
   CHECK(a.resonance == b.resonance);
   CHECK(a.ensemble == b.ensemble);
   CHECK(a.per_seed == b.per_seed);
+  CHECK(a.scaling == b.scaling);
   check_same_rows(a.content, b.content);
   CHECK(a.content.slips.size() == b.content.slips.size());
 }
@@ -202,6 +204,16 @@ TEST_CASE("a campaign gives the same bytes at 1 and 2 processes and killed and r
     CHECK(std::stod(f[6]) <= std::stod(f[9]));
   }
   CHECK(lines_of(p1.per_seed).size() == 7);
+  const auto scaling = lines_of(p1.scaling);
+  REQUIRE(scaling.size() == 2);
+  CHECK(scaling[0] == "kind,shape,alpha,key,variants,seeds,points,exponent,ci95_low,ci95_high");
+  const auto fit = fields_of(scaling[1]);
+  REQUIRE(fit.size() == 10);
+  CHECK(fit[3] == "contact.kn");
+  CHECK(fit[4] == "2");
+  CHECK(fit[6] == "6");
+  CHECK(std::stod(fit[8]) <= std::stod(fit[7]));
+  CHECK(std::stod(fit[7]) <= std::stod(fit[9]));
   std::size_t intervals = 0;
   const auto table = lines_of(p1.ensemble_table);
   for (std::size_t k = 1; k < table.size(); ++k) intervals += !fields_of(table[k]).back().empty();
@@ -274,4 +286,30 @@ TEST_CASE("statistics over seeds: the mean of every value, s over root n of the 
   for (int k = 0; k < 200; ++k) normal.push_back({std::sqrt(2.0) * std::erf(-1.0 + 2.0 * (k + 0.5) / 200.0)});
   const OverSeeds wide = over_seeds(normal);
   CHECK((wide.ci95_high - wide.ci95_low) / (2 * 1.96 * wide.sem) == Approx(1.0).epsilon(0.1));
+}
+
+TEST_CASE("a power law over seeds: the exponent by least squares in logs, its interval from resampling seeds", "[campaign]") {
+  // two variants (x = 1 and 4) per seed, each seed's omega scaled by its own
+  // factor: the factor is common to a seed's points, so every resample of the
+  // seeds has the slope -1/2 of y = 3 x^(-1/2)
+  std::vector<ScalingPoint> points;
+  const double factors[] = {0.9, 1.0, 1.2, 1.05};
+  for (int seed = 0; seed < 4; ++seed)
+    for (const double x : {1.0, 4.0}) points.push_back({seed, x, 3.0 * factors[seed] / std::sqrt(x)});
+  points.push_back({9, 2.0, NAN});  // no estimate: left out
+  const PowerLaw p = power_law_over_seeds(points);
+  CHECK(p.points == 8);
+  CHECK(p.seeds == 4);
+  CHECK(p.exponent == Approx(-0.5).epsilon(1e-12));
+  CHECK(p.ci95_low == Approx(-0.5).epsilon(1e-12));
+  CHECK(p.ci95_high == Approx(-0.5).epsilon(1e-12));
+  // noise that differs between a seed's points widens the interval around the fit
+  points[1].y *= 1.3;
+  points[4].y *= 0.8;
+  const PowerLaw noisy = power_law_over_seeds(points);
+  CHECK(noisy.ci95_low < noisy.exponent);
+  CHECK(noisy.exponent < noisy.ci95_high);
+  // one x only: no exponent
+  const PowerLaw flat = power_law_over_seeds({{1, 2.0, 1.0}, {2, 2.0, 1.5}});
+  CHECK(std::isnan(flat.exponent));
 }
