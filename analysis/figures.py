@@ -33,6 +33,10 @@ Subcommands (figures.py NAME INPUT -o OUT.png [options]) and the slipfork comman
       map log10 |C^(t, omega)| over fork time and omega, and |C^| against t at three omegas
       (Fig. 4). Reads: slipfork spectra RES; slipfork spectra RES --omega W;
       slipfork table RES (t_s).
+  ensemble RES.h5
+      each seed's omega_tr and the mean over seeds with its 95% interval, one column per variant x
+      kind x shape x alpha; Delta t_a against omega over the seeds with its interval. Reads:
+      slipfork resonance RES --ensemble [--per-seed]; slipfork table RES --ensemble.
   scaling SCALING.csv
       omega_tr against k_n and against 1/W on log-log axes with weighted power-law fits
       (Fig. 2e-f). Reads no slipfork output: a CSV series,kn,W,omega_tr,omega_tr_err,omega_af
@@ -1054,6 +1058,64 @@ def fig_scaling(a, binary):
     save(fig, a.output, "scaling: " + "; ".join(parts))
 
 
+def fig_ensemble(a, binary):
+    require_file(a.input)
+    seeds = slipfork_csv(binary, ["resonance", a.input, "--ensemble", "--per-seed"],
+                         ["variant", "seed", "kind", "shape", "alpha", "slips", "forks", "omega_tr", "omega_tr_err", "note"])
+    over = slipfork_csv(binary, ["resonance", a.input, "--ensemble"],
+                        ["variant", "kind", "shape", "alpha", "seeds", "slips", "omega_tr", "omega_tr_sem",
+                         "ci95_low", "ci95_high"])
+    table = slipfork_csv(binary, ["table", a.input, "--ensemble"],
+                         ["variant", "kind", "shape", "alpha", "omega", "seeds", "slips", "slips_with_dt_a", "dt_a",
+                          "ci95_low", "ci95_high"])
+    if not over:
+        raise InputError(f"{a.input}: `slipfork resonance --ensemble` has no rows (not a sweep with responses)")
+    groups = unique((r["variant"], r["kind"], r["shape"], num(r["alpha"])) for r in over)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 4.8))
+    parts = []
+    for g, (variant, kind, shape, alpha) in enumerate(groups):
+        colour = f"C{g % 10}"
+        name = f"{variant + ' ' if variant else ''}{kind} {shape} α={alpha:g}"
+        mine = lambda rows: [r for r in rows if (r["variant"], r["kind"], r["shape"]) == (variant, kind, shape)
+                             and same(num(r["alpha"]), alpha)]
+        # each seed's omega_tr, then the mean over seeds with its 95% interval
+        ps = [r for r in mine(seeds) if math.isfinite(num(r["omega_tr"]))]
+        left.plot([g] * len(ps), col(ps, "omega_tr"), "o", color=colour, alpha=0.5, ms=5)
+        o = mine(over)[0]
+        m, lo, hi = num(o["omega_tr"]), num(o["ci95_low"]), num(o["ci95_high"])
+        if math.isfinite(m):
+            err = [[m - lo], [hi - m]] if math.isfinite(lo) else None
+            left.errorbar([g + 0.15], [m], yerr=err, fmt="s", color=colour, capsize=5, ms=7,
+                          label=f"{name}: {m:.3g} [{lo:.3g}, {hi:.3g}] ({o['seeds']} seeds)")
+            parts.append(f"{name}: omega_tr {m:.4g} in [{lo:.4g}, {hi:.4g}] over {o['seeds']} seeds")
+        else:
+            parts.append(f"{name}: no omega_tr")
+        # dt_a against omega, the mean over the slips of every seed with its interval
+        ts = sorted([r for r in mine(table) if math.isfinite(num(r["dt_a"]))], key=lambda r: num(r["omega"]))
+        if ts:
+            w, d = col(ts, "omega"), col(ts, "dt_a")
+            lo_t, hi_t = col(ts, "ci95_low"), col(ts, "ci95_high")
+            yerr = np.array([np.where(np.isfinite(lo_t), d - lo_t, 0), np.where(np.isfinite(hi_t), hi_t - d, 0)])
+            right.errorbar(w, d, yerr=yerr, fmt="o-", color=colour, capsize=3, ms=4, label=name)
+    left.set_xlim(-0.5, len(groups) - 0.5)
+    left.set_xticks(range(len(groups)))
+    left.set_xticklabels([f"{v or '-'}\n{k} {s}" for v, k, s, _ in groups], fontsize=8)
+    left.set_ylabel(f"ω_tr [{OMEGA_UNIT}]")
+    omega_over_pi_axis(left, "y")
+    left.set_title("ω_tr per seed (dots), mean over seeds with its 95% interval", fontsize=10)
+    left.legend(fontsize=8)
+    left.grid(alpha=0.3)
+    right.set_xscale("log")
+    right.set_xlabel(f"ω [{OMEGA_UNIT}]")
+    right.set_ylabel("Δt_a (mean over the slips with one)")
+    right.set_title("Δt_a over the seeds, 95% interval", fontsize=10)
+    right.legend(fontsize=8)
+    right.grid(alpha=0.3, which="both")
+    fig.suptitle(f"Over independent trajectories ({a.input})", fontsize=10)
+    fig.tight_layout()
+    save(fig, a.output, "ensemble: " + "; ".join(parts))
+
+
 # ----------------------------------------------------------------------------------------------
 # command line
 # ----------------------------------------------------------------------------------------------
@@ -1113,6 +1175,9 @@ def build_parser():
     s = add("resonance", fig_resonance, "response averaged over forks against omega, with omega_tr",
             "RESULTS.h5 sweep results file")
     s.add_argument("--omega-af", type=float, metavar="W", help="mark omega_af at W")
+
+    add("ensemble", fig_ensemble, "omega_tr and Delta t_a over a campaign's seeds, with their 95% intervals",
+        "RESULTS.h5 campaign results file")
 
     s = add("spectra", fig_spectra, "map log10 |C^(t, omega)| of relaxation replicas and slices (Fig. 4)",
             "RESULTS.h5 sweep results file")
