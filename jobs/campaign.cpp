@@ -96,7 +96,6 @@ void CampaignScheduler::finish_selection(Trajectory& t) {
 
 void CampaignScheduler::select(Trajectory& t, const SlipRecord& slip) {
   const std::size_t queued = t.scheduler.select(slip, std::max<std::int64_t>(t.step, 0));
-  selected_now_ = true;
   const std::size_t waiting = t.scheduler.deferred();
   char line[256];
   std::snprintf(line, sizeof line, "sweep: %sslip %lld at t_s = %g (size %.4g) selected: %zu fork tasks queued%s", t.label.c_str(),
@@ -105,11 +104,10 @@ void CampaignScheduler::select(Trajectory& t, const SlipRecord& slip) {
   say_(line);
 }
 
-bool CampaignScheduler::driven(const DriveTask& task, const DriveResult& result) {
+void CampaignScheduler::driven(const DriveTask& task, const DriveResult& result) {
   Trajectory& t = *trajectories_.at(static_cast<std::size_t>(task.trajectory));
   t.drive_out = false;
   t.step = result.step;
-  selected_now_ = false;
   for (const auto& row : result.rows) observe(t, row.t, row.V_x, row.X);
   t.scheduler.release(t.step);
   if (!needs_drive(t)) {
@@ -118,7 +116,6 @@ bool CampaignScheduler::driven(const DriveTask& task, const DriveResult& result)
     std::snprintf(line, sizeof line, "sweep: %sdriving done at t = %g", t.label.c_str(), driven_to(static_cast<std::size_t>(t.index)));
     say_(line);
   }
-  return selected_now_;
 }
 
 void CampaignScheduler::completed(const Task& task, const TaskResult& result) {

@@ -47,8 +47,8 @@ class CampaignScheduler {
   // forks, by trajectory.
   std::optional<Work> next();
   // A drive task ended with these rows: its slips are selected and their
-  // forks queued. True when a slip was selected (the slips table changed).
-  bool driven(const DriveTask& task, const DriveResult& result);
+  // forks queued.
+  void driven(const DriveTask& task, const DriveResult& result);
   void completed(const Task& task, const TaskResult& result);
   void failed(const Task& task, const std::string& message);
 
@@ -76,7 +76,6 @@ class CampaignScheduler {
   const SweepJob& job_;
   std::function<void(const std::string&)> say_;
   std::vector<std::unique_ptr<Trajectory>> trajectories_;
-  bool selected_now_ = false;
 };
 
 // The campaign replayed (jobs/replay.hpp) from each unit's duration and

@@ -242,10 +242,10 @@ class Master {
     if (l->result) {
       record(l->work, *l->result, 0);
     } else {
-      if (std::holds_alternative<DriveTask>(l->work)) std::rethrow_exception(l->error);
       try {
         std::rethrow_exception(l->error);
       } catch (const std::exception& e) {
+        if (std::holds_alternative<DriveTask>(l->work)) throw;  // as run_locally
         record_failure(l->work, e.what());
       }
     }
@@ -256,49 +256,51 @@ class Master {
   // Takes every result that has arrived, writes them in one write, and hands
   // out work to the idle workers.
   void serve() {
-    while (true) {
-      int flag = 0;
-      MPI_Status status;
-      MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
-      if (flag) {
-        const int source = status.MPI_SOURCE;
-        if (status.MPI_TAG == kFailed) {
-          int length = 0;
-          MPI_Get_count(&status, MPI_CHAR, &length);
-          std::string message(static_cast<std::size_t>(length), '\0');
-          MPI_Recv(message.data(), length, MPI_CHAR, source, kFailed, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-          --in_flight_;
-          record_failure(assigned_.at(source), message);
-        } else {
-          int length = 0;
-          MPI_Get_count(&status, MPI_DOUBLE, &length);
-          std::vector<double> buffer(static_cast<std::size_t>(length));
-          MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-          if (status.MPI_TAG == kResult || status.MPI_TAG == kDriven) {
-            WorkResult result;
-            if (status.MPI_TAG == kResult) result = decode_result(buffer);
-            else result = decode_driven(buffer);
-            --in_flight_;
-            record(assigned_.at(source), result, source);
-          }
-        }
-        idle_.push_back(source);
-        continue;  // every message that has arrived first
-      }
-      flush();
-      while (!idle_.empty()) {
-        auto work = next_work();
-        if (!work) break;
-        const int worker = idle_.front();
-        idle_.pop_front();
-        assigned_[worker] = std::move(*work);
-        const bool drive = std::holds_alternative<DriveTask>(assigned_[worker]);
-        const auto message = drive ? encode(std::get<DriveTask>(assigned_[worker])) : encode(std::get<Task>(assigned_[worker]));
-        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, drive ? kDrive : kTask, MPI_COMM_WORLD);
-        ++in_flight_;
-      }
-      return;
+    while (receive()) {
     }
+    flush();
+    while (!idle_.empty()) {
+      auto work = next_work();
+      if (!work) break;
+      const int worker = idle_.front();
+      idle_.pop_front();
+      assigned_[worker] = std::move(*work);
+      const bool drive = std::holds_alternative<DriveTask>(assigned_[worker]);
+      const auto message = drive ? encode(std::get<DriveTask>(assigned_[worker])) : encode(std::get<Task>(assigned_[worker]));
+      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, drive ? kDrive : kTask, MPI_COMM_WORLD);
+      ++in_flight_;
+    }
+  }
+
+  // Records one message from a worker, if one has arrived; false when none has.
+  bool receive() {
+    int flag = 0;
+    MPI_Status status;
+    MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
+    if (!flag) return false;
+    const int source = status.MPI_SOURCE;
+    if (status.MPI_TAG == kFailed) {
+      int length = 0;
+      MPI_Get_count(&status, MPI_CHAR, &length);
+      std::string message(static_cast<std::size_t>(length), '\0');
+      MPI_Recv(message.data(), length, MPI_CHAR, source, kFailed, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      --in_flight_;
+      record_failure(assigned_.at(source), message);
+    } else {
+      int length = 0;
+      MPI_Get_count(&status, MPI_DOUBLE, &length);
+      std::vector<double> buffer(static_cast<std::size_t>(length));
+      MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      if (status.MPI_TAG == kResult || status.MPI_TAG == kDriven) {
+        WorkResult result;
+        if (status.MPI_TAG == kResult) result = decode_result(buffer);
+        else result = decode_driven(buffer);
+        --in_flight_;
+        record(assigned_.at(source), result, source);
+      }
+    }
+    idle_.push_back(source);
+    return true;
   }
 
   void progress() const {
