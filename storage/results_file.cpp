@@ -506,13 +506,14 @@ void write_results_file(const std::string& path, std::int64_t index, std::uint64
 // Every row in one new file, committed by its rename; its fresh results_id
 // and write index 0 make any segment left over from before foreign to it, so
 // a kill before the folder is removed loses nothing and doubles nothing.
-void compact(const std::string& path, std::int64_t writes, const ResultsContent& tables, const ResultsContent& rows) {
+// `stored`: what the file holds now, read once by the caller; `rows`: this write's.
+void compact(const std::string& path, std::int64_t writes, const ResultsContent& tables, ResultsContent stored,
+             const ResultsContent& rows) {
   if (results_compaction_starts_for_testing) results_compaction_starts_for_testing();
-  ResultsContent all = read_results(path);
-  all.results.insert(all.results.end(), rows.results.begin(), rows.results.end());
-  all.relaxations.insert(all.relaxations.end(), rows.relaxations.begin(), rows.relaxations.end());
-  all.timings.insert(all.timings.end(), rows.timings.begin(), rows.timings.end());
-  write_results_file(path, 0, new_results_id(), "", writes, tables, all);
+  stored.results.insert(stored.results.end(), rows.results.begin(), rows.results.end());
+  stored.relaxations.insert(stored.relaxations.end(), rows.relaxations.begin(), rows.relaxations.end());
+  stored.timings.insert(stored.timings.end(), rows.timings.begin(), rows.timings.end());
+  write_results_file(path, 0, new_results_id(), "", writes, tables, stored);
   h5::remove_segments(path);
 }
 
@@ -554,7 +555,7 @@ void write_results(const std::string& path, bool exists, const std::string& job_
     // write's cost does not grow with the file
     const std::int64_t segments = info.index + 1;
     if (segments >= kCompactAfter && segments >= info.gathered) {
-      compact(path, info.gathered + segments + 1, tables, rows);
+      compact(path, info.gathered + segments + 1, tables, read_results(path), rows);
       return;
     }
     gathered = info.gathered;
@@ -572,8 +573,8 @@ void write_results(const std::string& path, bool exists, const std::string& job_
 }
 
 void compact_results(const std::string& path) {
-  const ResultsContent c = read_results(path);
-  if (!std::filesystem::exists(h5::segment_dir(path))) return;
+  std::error_code ignored;
+  if (!std::filesystem::exists(h5::segment_dir(path), ignored)) return;  // one file already
   std::int64_t writes = 0;
   {
     h5::QuietErrors quiet;
@@ -581,7 +582,8 @@ void compact_results(const std::string& path) {
     const MainInfo info = main_info(file);
     writes = info.gathered + info.index + 1;
   }
-  compact(path, writes, c, ResultsContent{});
+  const ResultsContent stored = read_results(path);
+  compact(path, writes, stored, stored, ResultsContent{});
 }
 
 }  // namespace slipfork

@@ -238,15 +238,24 @@ std::vector<std::int64_t> TrajectoryFile::snapshot_steps() const {
   return steps;
 }
 
+namespace {
+
+// The file holding the snapshot at `step`, given the main file's info and its
+// committed segments: "" for the main file, else a segment's name.
+std::string location(const MainInfo& info, const std::vector<std::int64_t>& segments, std::int64_t step) {
+  if (std::binary_search(info.steps.begin(), info.steps.end(), step)) return "";
+  if (std::binary_search(segments.begin(), segments.end(), step)) return segment_name(step);
+  if (!info.base.empty()) return info.base;
+  throw DamagedSnapshot("no snapshot at step " + std::to_string(step));
+}
+
+}  // namespace
+
 std::string TrajectoryFile::locate(std::int64_t step) const {
   Handle file = open_file(path_);
   h5::QuietErrors quiet;
   const MainInfo info = main_info(file);
-  if (std::binary_search(info.steps.begin(), info.steps.end(), step)) return "";
-  const auto segs = committed_segments(path_, info);
-  if (std::binary_search(segs.begin(), segs.end(), step)) return segment_name(step);
-  if (!info.base.empty()) return info.base;
-  throw DamagedSnapshot("no snapshot at step " + std::to_string(step));
+  return location(info, committed_segments(path_, info), step);
 }
 
 std::uint64_t TrajectoryFile::current_id() const {
@@ -578,12 +587,22 @@ void TrajectoryFile::compact(const std::string& path) {
     h5::create_extendible<double>(series, kBottomColumn, kSeriesChunk);
     h5::append_vector(series, kBottomColumn, copy.Z_bottom);
     h5::write_attribute<std::uint64_t>(series, "checksum", series_checksum(rows));
-    // each snapshot copied as it is stored (its checksum with it): no decoding
+    // each snapshot copied as it is stored (its checksum with it): no
+    // decoding; the file holding it located from one listing of the segments,
+    // and opened once for the run of snapshots it holds
     Handle group = h5::create_group(file, "snapshots");
+    const std::vector<std::int64_t> segments = committed_segments(path, info);
+    std::optional<std::string> open_name;
+    Handle source;
     for (const auto step : steps) {
-      const std::string where = whole.locate(step), name = snapshot_name(step);
+      const std::string name = snapshot_name(step);
       try {
-        Handle source = where.empty() ? open_file(path) : open_segment(path, where, info);
+        const std::string where = location(info, segments, step);
+        if (where != open_name) {
+          open_name.reset();
+          source = where.empty() ? open_file(path) : open_segment(path, where, info);
+          open_name = where;
+        }
         h5::QuietErrors quiet;
         if (H5Ocopy(source, ("snapshots/" + name).c_str(), group, name.c_str(), H5P_DEFAULT, H5P_DEFAULT) < 0)
           throw h5::Error("cannot copy it");
