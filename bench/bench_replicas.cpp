@@ -87,6 +87,8 @@ int main(int argc, char** argv) {
   bool batched_only = false;
   double batch_omega_min = 1.0, batch_omega_max = 9.0;
   std::vector<int> batch_widths{5, 8, 13, 16};
+  int batch_forks = 3;
+  double batch_fork_spacing = 1.0;
   bool uncached = true;
   std::vector<std::string> overrides;
   CLI::App app{"bench_replicas: replica steps/s beside a driven step, skipped work, the reference cache"};
@@ -108,14 +110,18 @@ int main(int argc, char** argv) {
   app.add_option("--batch-repeat", batch_repeat, "repeats of the batched-vs-solo comparison (fastest counts)");
   app.add_option("--batch-omega-min", batch_omega_min, "lowest frequency of the batch's trains");
   app.add_option("--batch-omega-max", batch_omega_max, "highest frequency of the batch's trains");
-  app.add_option("--batch-widths", batch_widths, "other lane counts timed batched")->delimiter(',');
+  app.add_option("--batch-widths", batch_widths, "replicas per fork timed batched")->delimiter(',');
+  app.add_option("--batch-forks", batch_forks, "forks of one task whose replicas --batch-widths fills lanes across");
+  app.add_option("--batch-fork-spacing", batch_fork_spacing, "time between those forks (ending at --t0)");
   app.add_option("--set", overrides, "configuration override KEY=VALUE");
   CLI11_PARSE(app, argc, argv);
   if (!(t0 >= 0) || !(tau > 0) || !(pulses > 0) || !(alpha > 0) || every < 1 || series_every < 1 || corr_every < 1 ||
       repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min) || batch_lanes < 2 ||
-      batch_repeat < 1 || !(batch_omega_min > 0) || !(batch_omega_max >= batch_omega_min)) {
+      batch_repeat < 1 || !(batch_omega_min > 0) || !(batch_omega_max >= batch_omega_min) || batch_forks < 1 ||
+      !(batch_fork_spacing > 0) || !(t0 - (batch_forks - 1) * batch_fork_spacing >= 0)) {
     std::fprintf(stderr, "bench_replicas: need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, "
-                         "--repeat, --frequencies, --n-min > 0; --n-max >= --n-min\n");
+                         "--repeat, --frequencies, --n-min, --batch-forks, --batch-fork-spacing > 0; --n-max >= --n-min; "
+                         "--t0 >= (--batch-forks - 1) --batch-fork-spacing\n");
     return 2;
   }
 
@@ -129,12 +135,23 @@ int main(int argc, char** argv) {
     slipfork::Engine driven = slipfork::prepare(config);
     std::printf("prep_seconds %.3f\n", since(clock));
     clock = Clock::now();
-    driven.run_steps(static_cast<std::int64_t>(std::llround(t0 / dt)));
+    // the forks before t0 that section 4's batch widths fill lanes across
+    const std::int64_t t0_step = std::llround(t0 / dt), spacing_steps = std::llround(batch_fork_spacing / dt);
+    auto fork_here = [&] {
+      return slipfork::ForkPoint{config,        driven.geometry(), driven.capture(),      driven.step_count(),
+                                 driven.time(), driven.anchor(),   driven.shear_stress(), 0};
+    };
+    std::vector<slipfork::ForkPoint> task_forks;
+    for (int f = batch_forks - 1; f > 0; --f) {
+      driven.run_steps(t0_step - f * spacing_steps - driven.step_count());
+      task_forks.push_back(fork_here());
+    }
+    driven.run_steps(t0_step - driven.step_count());
     std::printf("drive_to_t0_seconds %.3f\n", since(clock));
 
     clock = Clock::now();
-    const slipfork::ForkPoint fork{config,         driven.geometry(), driven.capture(), driven.step_count(),
-                                   driven.time(),  driven.anchor(),   driven.shear_stress(), 0};
+    const slipfork::ForkPoint fork = fork_here();
+    task_forks.push_back(fork);
     std::printf("fork_capture_seconds %.6f\n", since(clock));
     std::printf("grains %d\n", driven.particles().n_grains);
     std::printf("atoms %d\n", driven.particles().total());
@@ -462,7 +479,7 @@ int main(int argc, char** argv) {
         for (std::size_t l = 0; l < lane_pert.size(); ++l)
           if (lane_pert[l])
             batch.set_plate_forcing(static_cast<int>(l),
-                                    slipfork::pulse_forcing(fork, *lane_pert[l], batch.step_count(), batch.dt()),
+                                    slipfork::pulse_forcing(fork, *lane_pert[l], batch.step_count(static_cast<int>(l)), batch.dt()),
                                     lane_pert[l]->plates == slipfork::PulsePlates::Both);
         batch.run_steps(steps);
         return batch;
@@ -533,19 +550,48 @@ int main(int argc, char** argv) {
                   near_refreshes, near_pairs, static_cast<long long>(steps));
       std::printf("solo_replica_steps_per_s %.1f\n", replica_steps / t_solo);
       std::printf("batched_replica_steps_per_s %.1f\n", replica_steps / t_batch);
-      std::printf("# batch_width lanes replica_steps_per_s ratio_to_solo\n");
+      // w replicas of one k (the reference and w - 1 trains) at each of the
+      // task's forks, as respond_all runs a task's forks together (lanes
+      // filled across them), against the same replicas alone
+      std::printf("batch_forks %d spacing %.6g (t0 - %.6g .. t0)\n", batch_forks, batch_fork_spacing,
+                  (batch_forks - 1) * batch_fork_spacing);
+      std::printf("# batch_width replicas_per_fork replica_steps_per_s ratio_to_solo (median of alternated pairs)\n");
+      bool widths_equal = true;
       for (const int w : batch_widths) {
         if (w < 2) continue;
-        const auto wps = lane_pulses(w);
+        std::vector<slipfork::ForkReplicas> work;
+        for (const auto& f : task_forks) {
+          slipfork::Perturbation reference = pert;
+          reference.alpha = 0;  // the reference itself: a lane of its own when not cached
+          reference.omega = batch_omega_min;
+          std::vector<slipfork::Perturbation> replicas{reference};
+          for (const auto& p : lane_pulses(w)) replicas.push_back(p);
+          work.push_back({&f, replicas});
+        }
+        // alternated: the replicas alone, then batched; the median of the pairs' ratios
+        std::vector<double> ratios;
         double t = 1e300;
         for (int r = 0; r < batch_repeat; ++r) {
+          slipfork::ReferenceCache solo_cache, batch_cache;
           cpu_clock = thread_cpu_seconds();
-          run_lanes(with_reference(wps));
-          t = std::min(t, (thread_cpu_seconds() - cpu_clock));
+          const auto alone = slipfork::respond_all(work, solo_cache, slipfork::ReplicaMode::Solo);
+          const double solo = thread_cpu_seconds() - cpu_clock;
+          cpu_clock = thread_cpu_seconds();
+          const auto batched = slipfork::respond_all(work, batch_cache);
+          const double batch = thread_cpu_seconds() - cpu_clock;
+          t = std::min(t, batch);
+          ratios.push_back(solo / batch);
+          for (std::size_t f = 0; f < work.size(); ++f)
+            for (std::size_t n = 0; n < work[f].perturbations.size(); ++n)
+              widths_equal = widths_equal && same_response(batched[f][n], alone[f][n]);
         }
-        const double rate = static_cast<double>(w) * static_cast<double>(steps) / t;
-        std::printf("batch_width %d %.1f %.2f\n", w, rate, rate / (replica_steps / t_solo));
+        std::sort(ratios.begin(), ratios.end());
+        const std::size_t m = ratios.size();
+        const double median = m % 2 ? ratios[m / 2] : 0.5 * (ratios[m / 2 - 1] + ratios[m / 2]);
+        const double rate = static_cast<double>(w) * batch_forks * static_cast<double>(steps) / t;
+        std::printf("batch_width %d %.1f %.2f (spread %.2f %.2f)\n", w, rate, median, ratios.front(), ratios.back());
       }
+      equal = equal && widths_equal;
       std::printf("batched_vs_solo_pairs");
       for (const double q : pair_ratios) std::printf(" %.3f", q);
       std::printf("\n");
@@ -571,7 +617,8 @@ int main(int argc, char** argv) {
                       " --batch-omega-min " + fmt(batch_omega_min) + " --batch-omega-max " + fmt(batch_omega_max) + (batched_only ? " --batched-only" : "");
     std::string widths;
     for (const int w : batch_widths) widths += (widths.empty() ? "" : ",") + std::to_string(w);
-    cmd += " --batch-widths " + widths;
+    cmd += " --batch-widths " + widths + " --batch-forks " + std::to_string(batch_forks) + " --batch-fork-spacing " +
+           fmt(batch_fork_spacing);
     for (const auto& o : overrides) cmd += " --set " + o;
     std::printf("reproduce: %s\n", cmd.c_str());
     return 0;

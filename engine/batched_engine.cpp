@@ -525,11 +525,23 @@ void lane_kick(const KickArgs& a, bool first) { a.width == 8 ? lane_kick_8(a, fi
 }  // namespace
 
 BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
-    : lanes_(lanes), width_(width_for(lanes)), stride_(particle_block(width_)),
+    : BatchedEngine(std::vector<const Engine*>(static_cast<std::size_t>(std::clamp(lanes, 0, kMaxLanes + 1)), &prototype)) {}
+
+BatchedEngine::BatchedEngine(const std::vector<const Engine*>& prototypes)
+    : lanes_(static_cast<int>(prototypes.size())), width_(width_for(lanes_)), stride_(particle_block(width_)),
       pair_stride_(pair_block(width_)) {
-  if (lanes < 1 || lanes > kMaxLanes) throw std::invalid_argument("BatchedEngine takes 1 to 16 lanes");
-  if (prototype.drive_velocity() != 0.0 || prototype.viscous_damping() != 0.0 || prototype.has_plate_forcing())
-    throw std::invalid_argument("BatchedEngine copies a replica engine: drive stopped, no damping, no forcing");
+  if (lanes_ < 1 || lanes_ > kMaxLanes) throw std::invalid_argument("BatchedEngine takes 1 to 16 lanes");
+  const Engine& prototype = *prototypes[0];
+  for (const Engine* lane : prototypes) {
+    if (lane->drive_velocity() != 0.0 || lane->viscous_damping() != 0.0 || lane->has_plate_forcing())
+      throw std::invalid_argument("BatchedEngine copies a replica engine: drive stopped, no damping, no forcing");
+    if (lane != &prototype && (!differing_keys(lane->config(), prototype.config()).empty() ||
+                               lane->particles().radius != prototype.particles().radius ||
+                               lane->particles().n_bottom != prototype.particles().n_bottom))
+      throw std::invalid_argument("BatchedEngine's lanes must be replicas of one scene");
+  }
+  // padding lanes copy lane 0, so they never widen the shared list
+  auto source = [&](int l) -> const Engine& { return *prototypes[static_cast<std::size_t>(l < lanes_ ? l : 0)]; };
   const Config& c = prototype.config();
   const Particles& p = prototype.particles();
   const TopPlate& plate = prototype.plate();
@@ -545,13 +557,8 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   kd_ = c.drive.kd;
   load_force_ = c.load.p0 * box_.lx * box_.ly;
   overlap_guard_sq_ = (1.0 - c.guard.max_overlap) * (1.0 - c.guard.max_overlap);
-  anchor_ = prototype.anchor();  // constant: the drive is stopped
   bottom_height_ = prototype.bottom_height();
   plate_mass_ = plate.mass;
-  step_ = prototype.step_count();
-  const DynamicState prototype_state = prototype.capture();
-  anchor0_ = prototype_state.anchor0;
-  rng_ = prototype_state.rng;
 
   radius_ = p.radius;
   inv_mass_ = p.inv_mass;
@@ -566,42 +573,65 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   double** const field[kLaneFields] = {SLIPFORK_GRAIN_MOTION(SLIPFORK_LANE_FIELD) SLIPFORK_GRAIN_BUILD(SLIPFORK_LANE_FIELD)};
 #undef SLIPFORK_LANE_FIELD
   for (int f = 0; f < kLaneFields; ++f) *field[f] = body_.data() + static_cast<std::size_t>(f) * L;
-  // a particle's value in every lane of its block's line
-  auto spread_lanes = [&](const std::vector<double>& v, double* out) {
-    for (std::size_t i = 0; i < v.size(); ++i) std::fill_n(out + i * stride_, L, v[i]);
-  };
-  // every particle's motion (plate spheres too), the grains' build positions
-#define SLIPFORK_PARTICLE_VALUES(name) &p.name,
-#define SLIPFORK_STATE_VALUES(name) &prototype_state.name,
-  const std::vector<double>* const values[kLaneFields] = {SLIPFORK_GRAIN_MOTION(SLIPFORK_PARTICLE_VALUES)
-                                                              SLIPFORK_GRAIN_BUILD(SLIPFORK_STATE_VALUES)};
-#undef SLIPFORK_PARTICLE_VALUES
-#undef SLIPFORK_STATE_VALUES
-  for (int f = 0; f < kLaneFields; ++f) spread_lanes(*values[f], *field[f]);
-  auto spread = [L](const auto& v, auto& out) {
-    out.resize(v.size() * L);
-    for (std::size_t i = 0; i < v.size(); ++i) std::fill_n(out.begin() + i * L, L, v[i]);
-  };
-#define SLIPFORK_LANE_IMAGES(name) spread(p.name, name##_);
+#define SLIPFORK_LANE_IMAGES(name) name##_.resize(p.name.size() * L);
   SLIPFORK_GRAIN_IMAGES(SLIPFORK_LANE_IMAGES)
 #undef SLIPFORK_LANE_IMAGES
-#define SLIPFORK_LANE_PLATE(name) name##_.assign(L, plate.name);
+#define SLIPFORK_LANE_PLATE(name) name##_.resize(L);
   SLIPFORK_TOP_PLATE_BODY(SLIPFORK_LANE_PLATE)
 #undef SLIPFORK_LANE_PLATE
-  build_X_.assign(L, prototype_state.build_X);
-  build_Z_.assign(L, prototype_state.build_Z);
-  forcing_.assign(L, nullptr);
-  forcing_bottom_.assign(L, 0);
-  const BottomPlate& bottom = prototype.bottom_plate();
-  bottom_loaded_ = bottom.loaded;
+  build_X_.resize(L);
+  build_Z_.resize(L);
+  start_step_.resize(L);
+  anchor_.resize(L);
+  anchor0_.resize(L);
+  rng_.resize(L);
+  bottom_loaded_ = prototype.bottom_plate().loaded;
   if (bottom_loaded_) {
-    bottom_mass_ = bottom.mass;
-    bottom_offset_z_ = bottom.offset_z;
-#define SLIPFORK_LANE_BOTTOM(name) name##b_.assign(L, bottom.name);
+    bottom_mass_ = prototype.bottom_plate().mass;
+    bottom_offset_z_ = prototype.bottom_plate().offset_z;
+#define SLIPFORK_LANE_BOTTOM(name) name##b_.resize(L);
     SLIPFORK_BOTTOM_PLATE_BODY(SLIPFORK_LANE_BOTTOM)
 #undef SLIPFORK_LANE_BOTTOM
-    build_Zb_.assign(L, prototype_state.bottom_plate->build_Z);
+    build_Zb_.resize(L);
   }
+  // each lane's motion (plate spheres too), the grains' build positions and
+  // images, its plates and what capture() passes on, from its prototype
+  for (int l = 0; l < width_; ++l) {
+    const Engine& e = source(l);
+    const Particles& q = e.particles();
+    const TopPlate& top = e.plate();
+    const DynamicState state = e.capture();
+#define SLIPFORK_PARTICLE_VALUES(name) &q.name,
+#define SLIPFORK_STATE_VALUES(name) &state.name,
+    const std::vector<double>* const values[kLaneFields] = {SLIPFORK_GRAIN_MOTION(SLIPFORK_PARTICLE_VALUES)
+                                                                SLIPFORK_GRAIN_BUILD(SLIPFORK_STATE_VALUES)};
+#undef SLIPFORK_PARTICLE_VALUES
+#undef SLIPFORK_STATE_VALUES
+    for (int f = 0; f < kLaneFields; ++f)
+      for (std::size_t i = 0; i < values[f]->size(); ++i) (*field[f])[i * stride_ + static_cast<std::size_t>(l)] = (*values[f])[i];
+#define SLIPFORK_LANE_IMAGES(name) \
+  for (std::size_t i = 0; i < q.name.size(); ++i) name##_[i * L + static_cast<std::size_t>(l)] = q.name[i];
+    SLIPFORK_GRAIN_IMAGES(SLIPFORK_LANE_IMAGES)
+#undef SLIPFORK_LANE_IMAGES
+#define SLIPFORK_LANE_PLATE(name) name##_[l] = top.name;
+    SLIPFORK_TOP_PLATE_BODY(SLIPFORK_LANE_PLATE)
+#undef SLIPFORK_LANE_PLATE
+    build_X_[l] = state.build_X;
+    build_Z_[l] = state.build_Z;
+    start_step_[l] = e.step_count();
+    anchor_[l] = e.anchor();  // constant: the drive is stopped
+    anchor0_[l] = state.anchor0;
+    rng_[l] = state.rng;
+    if (bottom_loaded_) {
+      const BottomPlate& bottom = e.bottom_plate();
+#define SLIPFORK_LANE_BOTTOM(name) name##b_[l] = bottom.name;
+      SLIPFORK_BOTTOM_PLATE_BODY(SLIPFORK_LANE_BOTTOM)
+#undef SLIPFORK_LANE_BOTTOM
+      build_Zb_[l] = state.bottom_plate->build_Z;
+    }
+  }
+  forcing_.assign(L, nullptr);
+  forcing_bottom_.assign(L, 0);
   overlap_flag_.assign(L, 0);
   rebuilding_.assign(L, 0);
   worst_.assign(L, 0.0);
@@ -610,19 +640,33 @@ BatchedEngine::BatchedEngine(const Engine& prototype, int lanes)
   travel_.assign(L, 0.0);
   near_margin_ = kNearMarginPerSkin * skin_;
 
-  // The prototype's list is every lane's list: they all start at its build.
-  const NeighbourList& list = prototype.neighbours();
-  row_start_ = list.row_start();
-  partner_ = list.partner();
-  spread(list.shear_x(), shear_x_);
-  spread(list.shear_y(), shear_y_);
-  spread(list.shear_z(), shear_z_);
   reference_.resize(ng_, nb_, nt_);
   reference_.radius = radius_;
   for (int i = ng_; i < n_; ++i) {  // the bottom plate's x and y never change (nor its z when fixed)
     reference_.x[i] = p.x[i];
     reference_.y[i] = p.y[i];
     reference_.z[i] = p.z[i];
+  }
+  // One prototype's list is every lane's list when they all start at its
+  // build; otherwise the union of the lanes' lists, each lane's springs
+  // carried from its own.
+  const bool one_build = std::all_of(prototypes.begin(), prototypes.end(), [&](const Engine* e) { return e == &prototype; });
+  if (one_build) {
+    const NeighbourList& list = prototype.neighbours();
+    row_start_ = list.row_start();
+    partner_ = list.partner();
+  } else {
+    build_union();
+    row_start_ = builder_.row_start();
+    partner_ = builder_.partner();
+  }
+  shear_x_.assign(partner_.size() * L, 0.0);
+  shear_y_.assign(partner_.size() * L, 0.0);
+  shear_z_.assign(partner_.size() * L, 0.0);
+  for (int l = 0; l < width_; ++l) {
+    const NeighbourList& list = source(l).neighbours();
+    carry_springs(list.row_start(), list.partner(), list.shear_x().data(), list.shear_y().data(),
+                  list.shear_z().data(), false, l);
   }
   scratch_.assign(kScratchRows * L, 0.0);
   refresh_near();
@@ -677,7 +721,7 @@ void BatchedEngine::rebuild_lane(int l) {
   if (bottom_loaded_) build_Zb_[l] = Zb_[l];
 }
 
-void BatchedEngine::rebuild_shared_list() {
+void BatchedEngine::build_union() {
   // Reference positions: per coordinate, the middle of the lanes' build
   // positions (relative to lane 0 at the nearest image). Every lane's solo
   // list holds the pairs closer than r_i + r_j + skin at its own build
@@ -719,6 +763,31 @@ void BatchedEngine::rebuild_shared_list() {
     for (int k = 0; k < nb_; ++k) reference_.z[ng_ + k] = bottom_Z + bottom_offset_z_[k];
   }
   builder_.build(reference_, box_, skin_ + 2.0 * std::sqrt(spread_sq) + 1e-9);
+}
+
+void BatchedEngine::carry_springs(const std::vector<std::int32_t>& from_row_start,
+                                  const std::vector<std::int32_t>& from_partner, const double* sx, const double* sy,
+                                  const double* sz, bool all_lanes, int lane) {
+  // both lists sorted by partner within a row
+  const std::size_t L = static_cast<std::size_t>(width_);
+  const std::size_t count = all_lanes ? L : 1, to = all_lanes ? 0 : static_cast<std::size_t>(lane);
+  for (int i = 0; i < ng_; ++i) {
+    int old = from_row_start[i];
+    const int old_end = from_row_start[i + 1];
+    for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
+      while (old < old_end && from_partner[old] < partner_[k]) ++old;
+      if (old < old_end && from_partner[old] == partner_[k]) {
+        const std::size_t from = static_cast<std::size_t>(old) * count, dst = static_cast<std::size_t>(k) * L + to;
+        std::copy_n(sx + from, count, shear_x_.begin() + dst);
+        std::copy_n(sy + from, count, shear_y_.begin() + dst);
+        std::copy_n(sz + from, count, shear_z_.begin() + dst);
+      }
+    }
+  }
+}
+
+void BatchedEngine::rebuild_shared_list() {
+  build_union();
   store_near_springs();
 
   // Carry each lane's springs over to the new slots (both lists sorted by j).
@@ -733,18 +802,7 @@ void BatchedEngine::rebuild_shared_list() {
   shear_x_.assign(partner_.size() * L, 0.0);
   shear_y_.assign(partner_.size() * L, 0.0);
   shear_z_.assign(partner_.size() * L, 0.0);
-  for (int i = 0; i < ng_; ++i) {
-    int old = old_row_start_[i];
-    const int old_end = old_row_start_[i + 1];
-    for (int k = row_start_[i]; k < row_start_[i + 1]; ++k) {
-      while (old < old_end && old_partner_[old] < partner_[k]) ++old;
-      if (old < old_end && old_partner_[old] == partner_[k]) {
-        std::copy_n(old_sx_.begin() + old * L, L, shear_x_.begin() + k * L);
-        std::copy_n(old_sy_.begin() + old * L, L, shear_y_.begin() + k * L);
-        std::copy_n(old_sz_.begin() + old * L, L, shear_z_.begin() + k * L);
-      }
-    }
-  }
+  carry_springs(old_row_start_, old_partner_, old_sx_.data(), old_sy_.data(), old_sz_.data(), true, 0);
   ++builds_;
   refresh_near();
 }
@@ -889,7 +947,7 @@ void BatchedEngine::advance(bool another) {
       sum_x += fx_[at(first + k, l)];
       sum_z += fz_[at(first + k, l)];
     }
-    FX_[l] = sum_x + -kd_ * (X_[l] - anchor_);
+    FX_[l] = sum_x + -kd_ * (X_[l] - anchor_[l]);
     FZ_[l] = sum_z - load_force_;
     if (bottom_loaded_) {
       double bottom_z = 0;
@@ -898,7 +956,7 @@ void BatchedEngine::advance(bool another) {
     }
     if (forcing_[l]) {
       double extra_x = 0, extra_z = 0;
-      forcing_[l](step_, extra_x, extra_z);
+      forcing_[l](start_step_[l] + step_, extra_x, extra_z);
       FX_[l] += extra_x;
       FZ_[l] += extra_z;
       if (forcing_bottom_[l]) FZb_[l] -= extra_z;
@@ -923,7 +981,7 @@ void BatchedEngine::check_guard() {
     if (bottom_loaded_) sum += Zb_[l] + VZb_[l];
     if (!std::isfinite(sum) || overlap_flag_[l] != 0.0) {
       std::ostringstream msg;
-      msg << "step " << step_ << ": lane " << l << " of a batch "
+      msg << "step " << start_step_[l] + step_ << ": lane " << l << " of a batch "
           << (overlap_flag_[l] != 0.0 ? "overlaps above the guard" : "is non-finite");
       throw SimulationError(msg.str());
     }
@@ -943,7 +1001,7 @@ void BatchedEngine::grain_columns(int l, std::vector<double>& heights, std::vect
 
 DynamicState BatchedEngine::capture(int l) const {
   DynamicState s;
-  s.step = step_;
+  s.step = start_step_[l] + step_;
   auto lane = [&](const auto& v, auto& out, auto position) {
     out.resize(ng_);
     for (int i = 0; i < ng_; ++i) out[i] = v[position(i, l)];
@@ -962,7 +1020,7 @@ DynamicState BatchedEngine::capture(int l) const {
   s.build_X = build_X_[l];
   s.build_Z = build_Z_[l];
 #undef SLIPFORK_STORE_PLATE
-  s.anchor0 = anchor0_;
+  s.anchor0 = anchor0_[l];
   if (bottom_loaded_) {
     s.bottom_plate.emplace();
 #define SLIPFORK_STORE_BOTTOM(name) s.bottom_plate->name = name##b_[l];
@@ -985,7 +1043,7 @@ DynamicState BatchedEngine::capture(int l) const {
         s.contact_sz.push_back(sz);
       }
     }
-  s.rng = rng_;
+  s.rng = rng_[l];
   return s;
 }
 

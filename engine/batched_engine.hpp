@@ -8,6 +8,10 @@
 // list serves every lane; positions, plate, forcing and contact history are
 // per lane.
 //
+// The lanes may start from different states of one scene (the forks of one
+// trajectory at several times, each with its own step and stopped anchor):
+// the shared list is then the union of theirs from the first step on.
+//
 // Each lane equals the same replica run alone (Engine) bit for bit:
 //  - every lane keeps the solo engine's own rebuild schedule (its own build
 //    positions and skin test), because a rebuild wraps coordinates into the
@@ -83,6 +87,9 @@ class BatchedEngine {
   // `lanes` copies of `prototype`, a replica engine (drive stopped, no
   // viscous damping, no forcing of its own), from its current state.
   BatchedEngine(const Engine& prototype, int lanes);
+  // Lane l a copy of *prototypes[l]: replica engines of one scene (the same
+  // configuration and particles), each from its own state.
+  explicit BatchedEngine(const std::vector<const Engine*>& prototypes);
   // The field pointers point into body_: moving keeps them, a copy would not.
   BatchedEngine(BatchedEngine&&) = default;
   BatchedEngine& operator=(BatchedEngine&&) = default;
@@ -106,7 +113,7 @@ class BatchedEngine {
     for (std::int64_t k = 0; k < n; ++k) advance(k + 1 < n);
   }
 
-  std::int64_t step_count() const { return step_; }
+  std::int64_t step_count(int lane) const { return start_step_[lane] + step_; }
   double dt() const { return dt_; }
   double plate_X(int lane) const { return X_[lane]; }
   double plate_Z(int lane) const { return Z_[lane]; }
@@ -125,6 +132,14 @@ class BatchedEngine {
   void mark_rebuilds();  // sets rebuilding_ per lane
   void rebuild_lane(int lane);
   void rebuild_shared_list();
+  // builder_'s list over every lane's build positions (each lane's solo list
+  // is a subset of it)
+  void build_union();
+  // Copies the springs of another list (sorted by partner in each row, as
+  // this one) to the slots of the same pairs here: every lane's
+  // (all_lanes, from a list of width_ lanes) or one lane's (from a solo list).
+  void carry_springs(const std::vector<std::int32_t>& from_row_start, const std::vector<std::int32_t>& from_partner,
+                     const double* sx, const double* sy, const double* sz, bool all_lanes, int lane);
   void refresh_near();
   void store_near_springs();
   void place_top_plates();
@@ -147,11 +162,13 @@ class BatchedEngine {
   int ng_, nb_, nt_, n_;
   PeriodicBox box_;
   ContactParams law_;
-  double dt_, skin_, kd_, load_force_, overlap_guard_sq_, anchor_, bottom_height_, plate_mass_;
-  std::int64_t step_;
-  // what capture() takes from the prototype unchanged
-  double anchor0_ = 0;
-  std::array<std::uint64_t, 4> rng_{};
+  double dt_, skin_, kd_, load_force_, overlap_guard_sq_, bottom_height_, plate_mass_;
+  std::int64_t step_ = 0;  // steps taken since the lanes' start
+  // per lane: its step at the start, its stopped drive's anchor, and what
+  // capture() takes from its prototype unchanged
+  std::vector<std::int64_t> start_step_;
+  std::vector<double> anchor_, anchor0_;
+  std::vector<std::array<std::uint64_t, 4>> rng_;
 
   // per particle, shared by the lanes
   std::vector<double> radius_, inv_mass_, inv_inertia_, contact_inv_mass_, offset_x_, offset_y_;

@@ -177,6 +177,12 @@ std::size_t CampaignScheduler::tasks_total() const {
   return n;
 }
 
+std::size_t CampaignScheduler::tasks_queued() const {
+  std::size_t n = 0;
+  for (const auto& t : trajectories_) n += t->scheduler.queued();
+  return n;
+}
+
 std::size_t CampaignScheduler::tasks_left() const {
   std::size_t n = 0;
   for (const auto& t : trajectories_) n += t->scheduler.queued() + t->scheduler.deferred();

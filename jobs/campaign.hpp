@@ -67,6 +67,7 @@ class CampaignScheduler {
   std::size_t tasks_done() const;
   std::size_t tasks_total() const;
   std::size_t tasks_left() const;  // queued or deferred
+  std::size_t tasks_queued() const;
   double driven_to(std::size_t trajectory) const;  // the time its file reaches
   double earliest_driving() const;                 // the least of those still driving (until when none)
 

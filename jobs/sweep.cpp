@@ -43,13 +43,19 @@ bool exists(const std::string& path) {
   return std::filesystem::exists(path, ignored);
 }
 
-// A unit of work's result.
-using WorkResult = std::variant<TaskResult, DriveResult>;
+// A unit of work as one rank runs it: a drive task, or fork tasks of one
+// trajectory run together (run_tasks); and its result.
+using Unit = std::variant<std::vector<Task>, DriveTask>;
+using UnitResult = std::variant<std::vector<TaskOutcome>, DriveResult>;
 
-WorkResult run_work(const SweepJob& job, const Work& work, TaskCache& cache) {
-  if (const auto* drive = std::get_if<DriveTask>(&work)) return run_drive(job, *drive);
-  return run_task(job, std::get<Task>(work), cache);
+UnitResult run_unit(const SweepJob& job, const Unit& unit, TaskCache& cache) {
+  if (const auto* drive = std::get_if<DriveTask>(&unit)) return run_drive(job, *drive);
+  return run_tasks(job, std::get<std::vector<Task>>(unit), cache);
 }
+
+// The most fork tasks a unit takes: with groups of 4 to 7 replicas of one
+// step divisor per fork, three forks fill two batches of 8 lanes nearly.
+constexpr std::size_t kForksPerUnit = 3;
 
 // Rank 0: hands the trajectories' drive tasks and their forks' tasks to the
 // workers (and to itself), observes the slips each drive reports, and writes
@@ -94,7 +100,7 @@ class Master {
       if (ranks_ == 1 || !kTaskThread) {
         if (idle()) break;
         if (ranks_ > 1) serve();
-        if (auto work = next_work()) run_locally(std::move(*work));
+        if (auto unit = next_unit()) run_locally(std::move(*unit));
         else std::this_thread::sleep_for(std::chrono::milliseconds(1));
       } else {
         if (idle() && !local_) break;
@@ -106,8 +112,8 @@ class Master {
         const bool collected = collect_local();
         bool started = false;
         if (!local_)
-          if (auto work = next_work()) {
-            start_local(std::move(*work));
+          if (auto unit = next_unit()) {
+            start_local(std::move(*unit));
             started = true;
           }
         if (!collected && !started) std::this_thread::sleep_for(std::chrono::milliseconds(1));
@@ -132,13 +138,57 @@ class Master {
 
  private:
   // Nothing runs, and nothing is left to hand out.
-  bool idle() const { return in_flight_ == 0 && campaign_->exhausted(); }
+  bool idle() const { return in_flight_ == 0 && !held_ && campaign_->exhausted(); }
 
   std::optional<Work> next_work() {
-    std::optional<Work> work = campaign_->next();
+    std::optional<Work> work = std::move(held_);
+    held_.reset();
+    if (!work) work = campaign_->next();
     if (work && std::holds_alternative<Task>(*work) && !first_task_) first_task_ = std::chrono::steady_clock::now();
     return work;
   }
+  // The next unit: a drive, or up to kForksPerUnit fork tasks of one
+  // trajectory, fewer when the queue would leave ranks without work (the
+  // results do not depend on how tasks are grouped).
+  std::optional<Unit> next_unit() {
+    std::optional<Work> work = next_work();
+    if (!work) return std::nullopt;
+    if (auto* drive = std::get_if<DriveTask>(&*work)) return Unit{*drive};
+    std::vector<Task> tasks{std::move(std::get<Task>(*work))};
+    const std::size_t share = (campaign_->tasks_queued() + 1) / static_cast<std::size_t>(ranks_);
+    while (tasks.size() < std::min(kForksPerUnit, share)) {
+      std::optional<Work> more = next_work();
+      if (!more) break;
+      auto* task = std::get_if<Task>(&*more);
+      if (!task || task->trajectory != tasks.front().trajectory) {
+        held_ = std::move(more);
+        break;
+      }
+      tasks.push_back(std::move(*task));
+    }
+    return Unit{std::move(tasks)};
+  }
+  // Each task's outcome, or the drive's result, recorded.
+  void record_unit(const Unit& unit, UnitResult& result, int rank) {
+    if (const auto* drive = std::get_if<DriveTask>(&unit)) {
+      WorkResult driven = std::get<DriveResult>(result);
+      record(Work{*drive}, driven, rank);
+      return;
+    }
+    const auto& tasks = std::get<std::vector<Task>>(unit);
+    auto& outcomes = std::get<std::vector<TaskOutcome>>(result);
+    for (std::size_t t = 0; t < tasks.size(); ++t) {
+      if (outcomes[t].result) {
+        WorkResult r = std::move(*outcomes[t].result);
+        record(Work{tasks[t]}, r, rank);
+      } else {
+        record_failure(Work{tasks[t]}, outcomes[t].failure);
+      }
+    }
+  }
+
+  // One unit of work's result.
+  using WorkResult = std::variant<TaskResult, DriveResult>;
 
   // A result that has arrived joins the next write (flush): every result
   // that arrives while rank 0 writes goes into one write, so rank 0's cost
@@ -188,17 +238,10 @@ class Master {
     results_exist_ = true;
   }
 
-  void run_locally(Work work) {
-    std::optional<WorkResult> result;
-    try {
-      result = run_work(job_, work, cache_);
-    } catch (const std::exception& e) {
-      if (std::holds_alternative<DriveTask>(work)) throw;  // a drive's error ends the job, as in `slipfork run`
-      record_failure(work, e.what());
-      flush();
-      return;
-    }
-    record(work, *result, 0);
+  void run_locally(Unit unit) {
+    // a drive's error ends the job, as in `slipfork run`; fork tasks report theirs in their outcomes
+    UnitResult result = run_unit(job_, unit, cache_);
+    record_unit(unit, result, 0);
     flush();
   }
 
@@ -208,8 +251,8 @@ class Master {
   // the results file.
   struct Local {
     SweepJob job;
-    Work work;
-    std::optional<WorkResult> result;
+    Unit unit;
+    std::optional<UnitResult> result;
     std::exception_ptr error;
     std::atomic<bool> done{false};
     std::thread thread;
@@ -217,15 +260,15 @@ class Master {
       if (thread.joinable()) thread.join();
     }
   };
-  void start_local(Work work) {
+  void start_local(Unit unit) {
     local_ = std::make_unique<Local>();
     local_->job = job_;
-    local_->work = std::move(work);
+    local_->unit = std::move(unit);
     Local* l = local_.get();
     TaskCache* cache = &cache_;  // one task at a time on rank 0: this thread, or the main one
     l->thread = std::thread([l, cache]() {
       try {
-        l->result = run_work(l->job, l->work, *cache);
+        l->result = run_unit(l->job, l->unit, *cache);
       } catch (...) {
         l->error = std::current_exception();
       }
@@ -237,16 +280,8 @@ class Master {
     if (!local_ || !local_->done.load(std::memory_order_acquire)) return false;
     local_->thread.join();
     const std::unique_ptr<Local> l = std::move(local_);
-    if (l->result) {
-      record(l->work, *l->result, 0);
-    } else {
-      try {
-        std::rethrow_exception(l->error);
-      } catch (const std::exception& e) {
-        if (std::holds_alternative<DriveTask>(l->work)) throw;  // as run_locally
-        record_failure(l->work, e.what());
-      }
-    }
+    if (!l->result) std::rethrow_exception(l->error);  // a drive's: it ends the job, as run_locally
+    record_unit(l->unit, *l->result, 0);
     flush();
     return true;
   }
@@ -258,15 +293,22 @@ class Master {
     }
     flush();
     while (!idle_.empty()) {
-      auto work = next_work();
-      if (!work) break;
+      auto unit = next_unit();
+      if (!unit) break;
       const int worker = idle_.front();
       idle_.pop_front();
-      assigned_[worker] = std::move(*work);
-      const bool drive = std::holds_alternative<DriveTask>(assigned_[worker]);
-      const auto message = drive ? encode(std::get<DriveTask>(assigned_[worker])) : encode(std::get<Task>(assigned_[worker]));
-      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, drive ? kDrive : kTask, MPI_COMM_WORLD);
-      ++in_flight_;
+      std::deque<Work>& awaited = assigned_[worker];
+      if (const auto* drive = std::get_if<DriveTask>(&*unit)) {
+        const auto message = encode(*drive);
+        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, kDrive, MPI_COMM_WORLD);
+        awaited.push_back(*drive);
+      } else {
+        const auto& tasks = std::get<std::vector<Task>>(*unit);
+        const auto message = encode(tasks);
+        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, worker, kTask, MPI_COMM_WORLD);
+        awaited.insert(awaited.end(), tasks.begin(), tasks.end());
+      }
+      in_flight_ += static_cast<int>(awaited.size());
     }
   }
 
@@ -277,27 +319,33 @@ class Master {
     MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
     if (!flag) return false;
     const int source = status.MPI_SOURCE;
+    if (status.MPI_TAG == kReady) {
+      MPI_Recv(nullptr, 0, MPI_DOUBLE, source, kReady, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      idle_.push_back(source);
+      return true;
+    }
+    // a worker answers each task of its unit in order
+    std::deque<Work>& awaited = assigned_.at(source);
+    const Work work = std::move(awaited.front());
+    awaited.pop_front();
+    --in_flight_;
     if (status.MPI_TAG == kFailed) {
       int length = 0;
       MPI_Get_count(&status, MPI_CHAR, &length);
       std::string message(static_cast<std::size_t>(length), '\0');
       MPI_Recv(message.data(), length, MPI_CHAR, source, kFailed, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-      --in_flight_;
-      record_failure(assigned_.at(source), message);
+      record_failure(work, message);
     } else {
       int length = 0;
       MPI_Get_count(&status, MPI_DOUBLE, &length);
       std::vector<double> buffer(static_cast<std::size_t>(length));
       MPI_Recv(buffer.data(), length, MPI_DOUBLE, source, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-      if (status.MPI_TAG == kResult || status.MPI_TAG == kDriven) {
-        WorkResult result;
-        if (status.MPI_TAG == kResult) result = decode_result(buffer);
-        else result = decode_driven(buffer);
-        --in_flight_;
-        record(assigned_.at(source), result, source);
-      }
+      WorkResult result;
+      if (status.MPI_TAG == kResult) result = decode_result(buffer);
+      else result = decode_driven(buffer);
+      record(work, result, source);
     }
-    idle_.push_back(source);
+    if (awaited.empty()) idle_.push_back(source);
     return true;
   }
 
@@ -305,7 +353,10 @@ class Master {
     const double elapsed =
         first_task_ ? std::chrono::duration<double>(std::chrono::steady_clock::now() - *first_task_).count() : 0.0;
     const double rate = elapsed > 0 ? replica_steps_ / elapsed : 0.0;
-    const std::size_t left = campaign_->tasks_left() + static_cast<std::size_t>(in_flight_) + (local_ ? 1 : 0);
+    std::size_t local = 0;
+    if (local_)
+      if (const auto* tasks = std::get_if<std::vector<Task>>(&local_->unit)) local = tasks->size();
+    const std::size_t left = campaign_->tasks_left() + static_cast<std::size_t>(in_flight_) + local + (held_ ? 1 : 0);
     const std::size_t done = campaign_->tasks_done();
     const double per_task = done > 0 ? elapsed / static_cast<double>(done) : NAN;
     const bool driving = campaign_->driving();
@@ -327,7 +378,8 @@ class Master {
   std::optional<CampaignScheduler> campaign_;
   TaskCache cache_;  // rank 0's forks and references, kept between its tasks
   std::deque<int> idle_;
-  std::map<int, Work> assigned_;
+  std::map<int, std::deque<Work>> assigned_;  // per worker: what it was sent and has not answered, in order
+  std::optional<Work> held_;  // taken from the campaign but not yet handed out (it did not fit a unit)
   struct Pending {
     std::vector<std::pair<Task, TaskResult>> tasks;
     std::vector<TaskTiming> timings;

@@ -17,33 +17,51 @@ constexpr std::size_t kCachedForks = 32;
 
 }  // namespace
 
-TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache) {
-  const auto start = std::chrono::steady_clock::now();
-  TaskResult out;
-  if (cache.trajectory != task.trajectory) cache = TaskCache{task.trajectory, {}, {}};
+namespace {
+
+// The task's fork, from `cache` or read from its trajectory's file (then
+// the replay's steps are added to `replica_steps`).
+const ForkPoint& task_fork(const SweepJob& job, const Task& task, TaskCache& cache, double& replica_steps) {
   auto cached = cache.forks.find(task.fork_step);
   if (cached == cache.forks.end()) {
-    if (cache.forks.size() >= kCachedForks) cache = TaskCache{task.trajectory, {}, {}};
     const TrajectoryFile file(job.trajectories.at(static_cast<std::size_t>(task.trajectory)).file);
     cached = cache.forks.emplace(task.fork_step, fork_at_step(file, task.fork_step)).first;
-    out.replica_steps = static_cast<double>(cached->second.replayed_steps);
+    replica_steps += static_cast<double>(cached->second.replayed_steps);
   }
-  const ForkPoint& fork = cached->second;
-  const double base_steps = job.tau / fork.config.run.dt;
-  std::vector<Perturbation> perturbations;
+  return cached->second;
+}
+
+// Empties `cache` when it serves another trajectory, or has no room for
+// `forks` more forks.
+void make_room(TaskCache& cache, std::int64_t trajectory, std::size_t forks) {
+  if (cache.trajectory != trajectory || cache.forks.size() + forks > kCachedForks) cache = TaskCache{trajectory, {}, {}};
+}
+
+std::vector<Perturbation> perturbations_of(const SweepJob& job, const Task& task) {
+  std::vector<Perturbation> out;
   for (const auto& parameters : task.replicas) {
     Perturbation p;
     static_cast<ReplicaParameters&>(p) = parameters;
     p.plates = job.plates;
-    perturbations.push_back(p);
+    out.push_back(p);
   }
-  // The fork's replicas together: batched by step divisor, one reference per k
-  // (none when an earlier task at this fork ran it).
-  std::set<std::int64_t> references;
-  for (const auto& p : perturbations)
-    if (!cache.references.find(fork, p.k, p.tau)) references.insert(p.k);
-  const std::vector<Response> responses =
-      respond_all(fork, perturbations, cache.references, job.solo_replicas ? ReplicaMode::Solo : ReplicaMode::Batched);
+  return out;
+}
+
+// The step divisors whose reference replica the task's fork still needs.
+std::set<std::int64_t> references_needed(const ForkPoint& fork, const std::vector<Perturbation>& ps,
+                                         const ReferenceCache& references) {
+  std::set<std::int64_t> out;
+  for (const auto& p : ps)
+    if (!references.find(fork, p.k, p.tau)) out.insert(p.k);
+  return out;
+}
+
+// The task's rows from its responses (and its relaxation replica, run here);
+// the replica steps they took, each reference in `references` counted once.
+void task_rows(const SweepJob& job, const Task& task, const ForkPoint& fork, const std::vector<Response>& responses,
+               std::set<std::int64_t> references, TaskResult& out) {
+  const double base_steps = job.tau / fork.config.run.dt;
   for (std::size_t n = 0; n < task.replicas.size(); ++n) {
     const Response& r = responses[n];
     out.replica_steps += base_steps * static_cast<double>(r.k) * (references.erase(r.k) ? 2.0 : 1.0);
@@ -67,8 +85,77 @@ TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache) {
     out.relaxations.push_back(
         {task.trajectory, task.slip, task.fork_step, fork.time, job.relax->window, job.relax->every, r.lag, r.C, {}});
   }
+}
+
+ReplicaMode replica_mode(const SweepJob& job) { return job.solo_replicas ? ReplicaMode::Solo : ReplicaMode::Batched; }
+
+}  // namespace
+
+TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache) {
+  const auto start = std::chrono::steady_clock::now();
+  TaskResult out;
+  make_room(cache, task.trajectory, cache.forks.count(task.fork_step) ? 0 : 1);
+  const ForkPoint& fork = task_fork(job, task, cache, out.replica_steps);
+  const std::vector<Perturbation> perturbations = perturbations_of(job, task);
+  // The fork's replicas together: batched by step divisor, one reference per k
+  // (none when an earlier task at this fork ran it).
+  const std::set<std::int64_t> references = references_needed(fork, perturbations, cache.references);
+  task_rows(job, task, fork, respond_all(fork, perturbations, cache.references, replica_mode(job)), references, out);
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return out;
+}
+
+std::vector<TaskOutcome> run_tasks(const SweepJob& job, const std::vector<Task>& tasks, TaskCache& cache) {
+  std::vector<TaskOutcome> outcomes(tasks.size());
+  if (tasks.size() > 1) {
+    try {
+      const auto start = std::chrono::steady_clock::now();
+      std::set<std::int64_t> steps;
+      for (const Task& task : tasks) {
+        if (task.trajectory != tasks.front().trajectory) throw std::invalid_argument("run_tasks: tasks of one trajectory");
+        steps.insert(task.fork_step);
+      }
+      std::size_t missing = 0;
+      for (const std::int64_t step : steps) missing += cache.forks.count(step) ? 0 : 1;
+      make_room(cache, tasks.front().trajectory, missing);
+      std::vector<TaskResult> results(tasks.size());
+      std::vector<ForkReplicas> work;
+      std::vector<std::set<std::int64_t>> references;
+      for (std::size_t t = 0; t < tasks.size(); ++t) {
+        const ForkPoint& fork = task_fork(job, tasks[t], cache, results[t].replica_steps);
+        work.push_back({&fork, perturbations_of(job, tasks[t])});
+        // a reference two tasks at one fork share counts for the first
+        std::set<std::int64_t> needed = references_needed(fork, work.back().perturbations, cache.references);
+        for (std::size_t u = 0; u < t; ++u)
+          if (tasks[u].fork_step == tasks[t].fork_step)
+            for (const std::int64_t k : references[u]) needed.erase(k);
+        references.push_back(std::move(needed));
+      }
+      const auto responses = respond_all(work, cache.references, replica_mode(job));
+      double total_steps = 0;
+      for (std::size_t t = 0; t < tasks.size(); ++t) {
+        task_rows(job, tasks[t], *work[t].fork, responses[t], references[t], results[t]);
+        total_steps += results[t].replica_steps;
+      }
+      // the wall time shared out by replica steps
+      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      for (std::size_t t = 0; t < tasks.size(); ++t) {
+        results[t].seconds = total_steps > 0 ? seconds * results[t].replica_steps / total_steps : seconds / static_cast<double>(tasks.size());
+        outcomes[t].result = std::move(results[t]);
+      }
+      return outcomes;
+    } catch (const std::exception&) {
+      // each task alone, so that a failure is its own task's
+    }
+  }
+  for (std::size_t t = 0; t < tasks.size(); ++t) {
+    try {
+      outcomes[t].result = run_task(job, tasks[t], cache);
+    } catch (const std::exception& e) {
+      outcomes[t].failure = e.what();
+    }
+  }
+  return outcomes;
 }
 
 DriveResult run_drive(const SweepJob& job, const DriveTask& task) {

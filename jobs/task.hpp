@@ -4,6 +4,8 @@
 #pragma once
 #include <cstdint>
 #include <map>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "base/records.hpp"
@@ -41,6 +43,17 @@ struct TaskCache {
 // Every replica of one task, on this rank: reads the fork from its
 // trajectory's file unless `cache` holds it.
 TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache);
+
+// Several fork tasks of one trajectory on this rank, their replicas run
+// together (respond_all over their forks), so that groups of one step
+// divisor smaller than a batch fill its lanes across the forks; each task's
+// result the same bits as run_task's. When anything fails, each task is run
+// alone, so that a failure is its own task's.
+struct TaskOutcome {
+  std::optional<TaskResult> result;
+  std::string failure;  // without a result: why
+};
+std::vector<TaskOutcome> run_tasks(const SweepJob& job, const std::vector<Task>& tasks, TaskCache& cache);
 
 // The other unit of work: one trajectory of the job driven on, from the
 // newest snapshot in its file (or prepared anew) to `to_step`, a snapshot

@@ -42,20 +42,36 @@ void wait_for_message(int source, MPI_Status* status) {
   }
 }
 
-std::vector<double> encode(const Task& t) {
-  std::vector<double> v{static_cast<double>(t.trajectory), static_cast<double>(t.slip), static_cast<double>(t.fork_step),
-                        t.relax ? 1.0 : 0.0, static_cast<double>(t.replicas.size())};
+namespace {
+
+void append(const Task& t, std::vector<double>& v) {
+  v.insert(v.end(), {static_cast<double>(t.trajectory), static_cast<double>(t.slip), static_cast<double>(t.fork_step),
+                     t.relax ? 1.0 : 0.0, static_cast<double>(t.replicas.size())});
   for (const auto& p : t.replicas) for_each_parameter(p, Writer{v});
+}
+
+Task read_task(const std::vector<double>& v, std::size_t& at) {
+  Task t{static_cast<std::int64_t>(v.at(at)), static_cast<std::int64_t>(v.at(at + 1)), static_cast<std::int64_t>(v.at(at + 2)),
+         {}, v.at(at + 3) != 0.0};
+  t.replicas.resize(static_cast<std::size_t>(v.at(at + 4)));
+  at += 5;
+  for (auto& p : t.replicas) for_each_parameter(p, Reader{v, at});
+  return t;
+}
+
+}  // namespace
+
+std::vector<double> encode(const std::vector<Task>& tasks) {
+  std::vector<double> v{static_cast<double>(tasks.size())};
+  for (const Task& t : tasks) append(t, v);
   return v;
 }
 
-Task decode_task(const std::vector<double>& v) {
-  Task t{static_cast<std::int64_t>(v.at(0)), static_cast<std::int64_t>(v.at(1)), static_cast<std::int64_t>(v.at(2)), {},
-         v.at(3) != 0.0};
-  std::size_t at = 5;
-  t.replicas.resize(static_cast<std::size_t>(v.at(4)));
-  for (auto& p : t.replicas) for_each_parameter(p, Reader{v, at});
-  return t;
+std::vector<Task> decode_tasks(const std::vector<double>& v) {
+  std::vector<Task> out(static_cast<std::size_t>(v.at(0)));
+  std::size_t at = 1;
+  for (Task& t : out) t = read_task(v, at);
+  return out;
 }
 
 std::vector<double> encode(const DriveTask& t) {
@@ -134,13 +150,26 @@ void serve_as_worker(const SweepJob& job) {
     std::vector<double> buffer(static_cast<std::size_t>(length));
     MPI_Recv(buffer.data(), length, MPI_DOUBLE, 0, status.MPI_TAG, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
     if (status.MPI_TAG == kStop) return;
-    try {
-      const bool drive = status.MPI_TAG == kDrive;
-      const auto message = drive ? encode(run_drive(job, decode_drive(buffer))) : encode(run_task(job, decode_task(buffer), cache));
-      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, 0, drive ? kDriven : kResult, MPI_COMM_WORLD);
-    } catch (const std::exception& e) {
-      const std::string what = e.what();
+    auto fail = [](const std::string& what) {
       MPI_Send(what.data(), static_cast<int>(what.size()), MPI_CHAR, 0, kFailed, MPI_COMM_WORLD);
+    };
+    if (status.MPI_TAG == kDrive) {
+      try {
+        const auto message = encode(run_drive(job, decode_drive(buffer)));
+        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, 0, kDriven, MPI_COMM_WORLD);
+      } catch (const std::exception& e) {
+        fail(e.what());
+      }
+      continue;
+    }
+    // one message per task, in the order sent
+    for (const TaskOutcome& outcome : run_tasks(job, decode_tasks(buffer), cache)) {
+      if (!outcome.result) {
+        fail(outcome.failure);
+        continue;
+      }
+      const auto message = encode(*outcome.result);
+      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_DOUBLE, 0, kResult, MPI_COMM_WORLD);
     }
   }
 }

@@ -12,14 +12,16 @@
 
 namespace slipfork {
 
-// kTask and kResult: a fork task and its rows; kDrive and kDriven: a drive task and its series.
+// kTask and kResult: fork tasks and each one's rows; kDrive and kDriven: a drive task and its series.
 enum Tag : int { kReady = 1, kTask = 2, kStop = 3, kResult = 4, kFailed = 5, kDrive = 6, kDriven = 7 };
 
 // Waits for a message without spinning.
 void wait_for_message(int source, MPI_Status* status);
 
-std::vector<double> encode(const Task& task);
-Task decode_task(const std::vector<double>& message);
+// Fork tasks of one trajectory in one message (kTask), run together by the
+// worker, which answers each with a kResult or kFailed message, in order.
+std::vector<double> encode(const std::vector<Task>& tasks);
+std::vector<Task> decode_tasks(const std::vector<double>& message);
 std::vector<double> encode(const TaskResult& result);
 TaskResult decode_result(const std::vector<double>& message);
 std::vector<double> encode(const DriveTask& task);

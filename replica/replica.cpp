@@ -101,20 +101,33 @@ Response response_of(const ForkPoint& fork, const Perturbation& p, std::int64_t 
   return r;
 }
 
-// One batch: `lanes` replicas of step divisor k over tau, lane l perturbed by
-// *pulses[l] (none: the reference). Their ends, in lane order.
-std::vector<ReplicaEnd> run_batch(const ForkPoint& fork, std::int64_t k, double tau,
-                                  const std::vector<const Perturbation*>& pulses) {
-  const Engine prototype = replica_engine(fork, k);
-  const std::int64_t steps = whole_steps(tau, prototype.dt(), "the replica's tau");
-  BatchedEngine batch(prototype, static_cast<int>(pulses.size()));
-  for (std::size_t l = 0; l < pulses.size(); ++l)
-    if (pulses[l])
-      batch.set_plate_forcing(static_cast<int>(l), pulse_forcing(fork, *pulses[l], batch.step_count(), batch.dt()),
-                              pulses[l]->plates == PulsePlates::Both);
+// One lane of a batch: a replica of `fork`, perturbed by *pulse (none: the reference).
+struct Lane {
+  std::size_t fork;  // its index in the forks of respond_all
+  const Perturbation* pulse;
+};
+
+// One batch of replicas of step divisor k over tau. Their ends, in lane order.
+std::vector<ReplicaEnd> run_batch(const std::vector<ForkReplicas>& forks, std::int64_t k, double tau,
+                                  const std::vector<Lane>& lanes) {
+  std::map<std::size_t, Engine> prototype_of;  // one per fork in the batch
+  std::vector<const Engine*> prototypes;
+  for (const Lane& lane : lanes) {
+    auto it = prototype_of.find(lane.fork);
+    if (it == prototype_of.end()) it = prototype_of.emplace(lane.fork, replica_engine(*forks[lane.fork].fork, k)).first;
+    prototypes.push_back(&it->second);
+  }
+  const std::int64_t steps = whole_steps(tau, prototypes[0]->dt(), "the replica's tau");
+  BatchedEngine batch(prototypes);
+  for (std::size_t l = 0; l < lanes.size(); ++l) {
+    const int lane = static_cast<int>(l);
+    if (const Perturbation* pulse = lanes[l].pulse)
+      batch.set_plate_forcing(lane, pulse_forcing(*forks[lanes[l].fork].fork, *pulse, batch.step_count(lane), batch.dt()),
+                              pulse->plates == PulsePlates::Both);
+  }
   batch.run_steps(steps);
-  std::vector<ReplicaEnd> ends(pulses.size());
-  for (std::size_t l = 0; l < pulses.size(); ++l) {
+  std::vector<ReplicaEnd> ends(lanes.size());
+  for (std::size_t l = 0; l < lanes.size(); ++l) {
     ReplicaEnd& end = ends[l];
     end.plate_X = batch.plate_X(static_cast<int>(l));
     end.plate_Z = batch.plate_Z(static_cast<int>(l));
@@ -125,49 +138,74 @@ std::vector<ReplicaEnd> run_batch(const ForkPoint& fork, std::int64_t k, double 
   return ends;
 }
 
-std::vector<Response> respond_batched(const ForkPoint& fork, const std::vector<Perturbation>& ps, ReferenceCache& cache) {
-  std::vector<std::int64_t> k(ps.size());
-  for (std::size_t n = 0; n < ps.size(); ++n) k[n] = step_divisor(ps[n].omega, fork.config.run.dt);
-  std::vector<ReplicaEnd> perturbed(ps.size());
-  std::vector<char> done(ps.size(), 0);
-  // Groups in order of first appearance: one (k, tau) each.
-  for (std::size_t first = 0; first < ps.size(); ++first) {
-    if (done[first]) continue;
-    std::vector<std::size_t> members;  // perturbed replicas of this group (alpha = 0 is the reference itself)
-    for (std::size_t n = first; n < ps.size(); ++n)
-      if (!done[n] && k[n] == k[first] && ps[n].tau == ps[first].tau) {
-        done[n] = 1;
-        if (ps[n].alpha != 0.0) members.push_back(n);
-      }
-    const std::int64_t kk = k[first];
-    const double tau = ps[first].tau;
-    std::size_t next = 0;
-    while (true) {
-      // the reference as a lane: when not cached, or, cached, to make three
-      // replicas a batch of four (cheaper than the three alone; the same bits)
-      const bool with_reference = !cache.find(fork, kk, tau) || members.size() - next == 3;
-      const int take = batch_size(members.size() - next + (with_reference ? 1 : 0));
-      if (take == 0) break;
-      std::vector<const Perturbation*> pulses;
-      std::vector<std::size_t> of_lane;
-      if (with_reference) pulses.push_back(nullptr);
-      while (static_cast<int>(pulses.size()) < take) {
-        pulses.push_back(&ps[members[next]]);
-        of_lane.push_back(members[next++]);
-      }
-      std::vector<ReplicaEnd> ends = run_batch(fork, kk, tau, pulses);
-      const std::size_t offset = with_reference ? 1 : 0;
-      for (std::size_t m = 0; m < of_lane.size(); ++m) perturbed[of_lane[m]] = std::move(ends[offset + m]);
-      if (with_reference) cache.put(fork, kk, tau, std::move(ends[0]));
-    }
-    for (; next < members.size(); ++next) perturbed[members[next]] = run_replica(fork, kk, tau, &ps[members[next]]);
-    cache.get(fork, kk, tau);  // alone, when no batch took it
+std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplicas>& forks, ReferenceCache& cache) {
+  // every replica by (fork, index), its k
+  std::vector<std::vector<std::int64_t>> k(forks.size());
+  std::vector<std::vector<ReplicaEnd>> perturbed(forks.size());
+  std::vector<std::vector<char>> done(forks.size());
+  for (std::size_t f = 0; f < forks.size(); ++f) {
+    const auto& ps = forks[f].perturbations;
+    for (const auto& p : ps) k[f].push_back(step_divisor(p.omega, forks[f].fork->config.run.dt));
+    perturbed[f].resize(ps.size());
+    done[f].assign(ps.size(), 0);
   }
-  std::vector<Response> out;
-  out.reserve(ps.size());
-  for (std::size_t n = 0; n < ps.size(); ++n) {
-    const ReplicaEnd& reference = *cache.find(fork, k[n], ps[n].tau);
-    out.push_back(response_of(fork, ps[n], k[n], ps[n].alpha != 0.0 ? perturbed[n] : reference, reference));
+  // Groups in order of first appearance: one (k, tau) each, over every fork;
+  // a group's lanes fork by fork, each fork's reference first when it is not
+  // cached, so a batch spans as few forks as it can.
+  for (std::size_t f0 = 0; f0 < forks.size(); ++f0)
+    for (std::size_t first = 0; first < forks[f0].perturbations.size(); ++first) {
+      if (done[f0][first]) continue;
+      const std::int64_t kk = k[f0][first];
+      const double tau = forks[f0].perturbations[first].tau;
+      std::vector<Lane> lanes;
+      for (std::size_t f = f0; f < forks.size(); ++f) {
+        const auto& ps = forks[f].perturbations;
+        bool any = false;
+        for (std::size_t n = f == f0 ? first : 0; n < ps.size(); ++n)
+          if (!done[f][n] && k[f][n] == kk && ps[n].tau == tau) {
+            if (!any && !cache.find(*forks[f].fork, kk, tau)) lanes.push_back({f, nullptr});
+            any = true;
+            done[f][n] = 1;
+            if (ps[n].alpha != 0.0) lanes.push_back({f, &ps[n]});
+          }
+      }
+      // three lanes left: their last fork's reference (run again, the same
+      // bits) makes them a batch of four, cheaper than the three alone
+      if (lanes.size() % 8 == 3 && lanes.back().pulse) lanes.push_back({lanes.back().fork, nullptr});
+      std::size_t next = 0;
+      while (const int take = batch_size(lanes.size() - next)) {
+        const std::vector<Lane> batch(lanes.begin() + static_cast<std::ptrdiff_t>(next),
+                                      lanes.begin() + static_cast<std::ptrdiff_t>(next) + take);
+        next += static_cast<std::size_t>(take);
+        std::vector<ReplicaEnd> ends = run_batch(forks, kk, tau, batch);
+        for (std::size_t l = 0; l < batch.size(); ++l) {
+          const ForkReplicas& fork = forks[batch[l].fork];
+          if (batch[l].pulse) perturbed[batch[l].fork][static_cast<std::size_t>(batch[l].pulse - fork.perturbations.data())] = std::move(ends[l]);
+          else cache.put(*fork.fork, kk, tau, std::move(ends[l]));
+        }
+      }
+      for (; next < lanes.size(); ++next) {  // alone
+        const ForkReplicas& fork = forks[lanes[next].fork];
+        if (const Perturbation* pulse = lanes[next].pulse)
+          perturbed[lanes[next].fork][static_cast<std::size_t>(pulse - fork.perturbations.data())] =
+              run_replica(*fork.fork, kk, tau, pulse);
+      }
+      // every fork's reference, alone when no batch took it
+      for (std::size_t f = f0; f < forks.size(); ++f)
+        for (std::size_t n = 0; n < forks[f].perturbations.size(); ++n)
+          if (k[f][n] == kk && forks[f].perturbations[n].tau == tau) {
+            cache.get(*forks[f].fork, kk, tau);
+            break;
+          }
+    }
+  std::vector<std::vector<Response>> out(forks.size());
+  for (std::size_t f = 0; f < forks.size(); ++f) {
+    const ForkPoint& fork = *forks[f].fork;
+    const auto& ps = forks[f].perturbations;
+    for (std::size_t n = 0; n < ps.size(); ++n) {
+      const ReplicaEnd& reference = *cache.find(fork, k[f][n], ps[n].tau);
+      out[f].push_back(response_of(fork, ps[n], k[f][n], ps[n].alpha != 0.0 ? perturbed[f][n] : reference, reference));
+    }
   }
   return out;
 }
@@ -181,19 +219,26 @@ Response respond(const ForkPoint& fork, const Perturbation& p, ReferenceCache& c
   return response_of(fork, p, k, perturbed, cache.get(fork, k, p.tau));
 }
 
-std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& ps, ReferenceCache& cache,
-                                  ReplicaMode mode) {
-  for (const auto& p : ps) check_perturbation(p);
+std::vector<std::vector<Response>> respond_all(const std::vector<ForkReplicas>& forks, ReferenceCache& cache,
+                                               ReplicaMode mode) {
+  for (const auto& fork : forks)
+    for (const auto& p : fork.perturbations) check_perturbation(p);
   if (mode == ReplicaMode::Batched) {
     try {
-      return respond_batched(fork, ps, cache);
+      return respond_batched(forks, cache);
     } catch (const SimulationError&) {
       // a lane's guard fired: rerun alone, so the error is the solo engine's
     }
   }
-  std::vector<Response> out;
-  for (const auto& p : ps) out.push_back(respond(fork, p, cache));
+  std::vector<std::vector<Response>> out(forks.size());
+  for (std::size_t f = 0; f < forks.size(); ++f)
+    for (const auto& p : forks[f].perturbations) out[f].push_back(respond(*forks[f].fork, p, cache));
   return out;
+}
+
+std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& ps, ReferenceCache& cache,
+                                  ReplicaMode mode) {
+  return respond_all(std::vector<ForkReplicas>{{&fork, ps}}, cache, mode).front();
 }
 
 Relaxation relax(const ForkPoint& fork, double window, std::int64_t every) {

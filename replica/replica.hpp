@@ -78,6 +78,16 @@ enum class ReplicaMode { Batched, Solo };
 // engine's.
 std::vector<Response> respond_all(const ForkPoint& fork, const std::vector<Perturbation>& perturbations,
                                   ReferenceCache& cache, ReplicaMode mode = ReplicaMode::Batched);
+// The replicas of several forks of one trajectory, the responses of each
+// fork's in its order: as respond_all of each fork, and the same bits, but
+// a batch's lanes may come from several forks, so that groups of one k
+// smaller than a batch fill its lanes together.
+struct ForkReplicas {
+  const ForkPoint* fork;
+  std::vector<Perturbation> perturbations;
+};
+std::vector<std::vector<Response>> respond_all(const std::vector<ForkReplicas>& forks, ReferenceCache& cache,
+                                               ReplicaMode mode = ReplicaMode::Batched);
 // How many of `pending` replicas of one k the next batch takes: 8 at most,
 // none (run them alone) below 4.
 int batch_size(std::size_t pending);

@@ -2,7 +2,8 @@
 // (Engine) bit for bit, state and history, for every pulse kind and shape,
 // when a lane's contacts open and close, and when one lane alone triggers a
 // rebuild of the shared list (with the near pairs refreshed between
-// builds); and respond_all gives respond()'s responses.
+// builds); lanes that start from different forks of one trajectory; and
+// respond_all gives respond()'s responses, one fork's or several forks'.
 #include <catch2/catch.hpp>
 
 #include <set>
@@ -64,7 +65,7 @@ std::vector<SoloRun> check_lanes_equal_solo(const ForkPoint& fork, std::int64_t 
   auto* batch = new BatchedEngine(prototype, lanes);
   const int offset = with_reference ? 1 : 0;
   for (std::size_t n = 0; n < pulses.size(); ++n)
-    batch->set_plate_forcing(offset + static_cast<int>(n), pulse_forcing(fork, pulses[n], batch->step_count(), batch->dt()),
+    batch->set_plate_forcing(offset + static_cast<int>(n), pulse_forcing(fork, pulses[n], batch->step_count(0), batch->dt()),
                              pulses[n].plates == PulsePlates::Both);
   batch->run_steps(steps);
   std::vector<SoloRun> solo;
@@ -199,6 +200,85 @@ TEST_CASE("respond_all gives respond()'s responses bit for bit, batched or solo"
       CHECK(cache.runs() == one_by_one.runs());
     }
   }
+}
+
+// The stick fork and forks 150 and 700 steps before it: three states of one
+// trajectory whose contacts differ, so a batch of their lanes starts from
+// the union of three lists.
+std::vector<ForkPoint> task_forks() {
+  const ForkPoint& last = stick_fork().fork;
+  TrajectoryFile file(replica_trajectory().path);
+  return {fork_at_step(file, last.step - 700), fork_at_step(file, last.step - 150), last};
+}
+
+TEST_CASE("a batch of lanes from several forks equals each replica run alone", "[batched]") {
+  const std::vector<ForkPoint> forks = task_forks();
+  REQUIRE(contacts(forks[0].state) != contacts(forks[2].state));
+  REQUIRE(forks[0].anchor != forks[2].anchor);
+  // lanes: fork 0's reference and a P+ train, fork 1's sigma- sine, fork 2's
+  // reference and a P- single pulse, fork 0 again (not next to its other lanes)
+  const std::vector<std::pair<std::size_t, Perturbation>> lanes{
+      {0, pulse(PulseKind::PressurePlus, PulseShape::Train, 0.0, 9.0)},
+      {0, pulse(PulseKind::PressurePlus, PulseShape::Train, 0.05, 9.0)},
+      {1, pulse(PulseKind::ShearMinus, PulseShape::Sine, 0.05, 4.0)},
+      {2, pulse(PulseKind::PressurePlus, PulseShape::Train, 0.0, 9.0)},
+      {2, pulse(PulseKind::PressureMinus, PulseShape::Single, 0.05, 6.0)},
+      {0, pulse(PulseKind::ShearPlus, PulseShape::Train, 0.05, 3.0)}};
+  std::vector<Engine> prototypes;
+  for (const auto& f : forks) prototypes.push_back(replica_engine(f, 1));
+  std::vector<const Engine*> of_lane;
+  for (const auto& [f, p] : lanes) of_lane.push_back(&prototypes[f]);
+  BatchedEngine batch(of_lane);
+  for (std::size_t l = 0; l < lanes.size(); ++l) {
+    const auto& [f, p] = lanes[l];
+    CHECK(batch.step_count(static_cast<int>(l)) == forks[f].step);
+    if (p.alpha != 0.0)
+      batch.set_plate_forcing(static_cast<int>(l), pulse_forcing(forks[f], p, batch.step_count(static_cast<int>(l)), batch.dt()),
+                              p.plates == PulsePlates::Both);
+  }
+  const std::int64_t steps = std::llround(stick_tau / forks[0].config.run.dt);
+  batch.run_steps(steps);
+  for (std::size_t l = 0; l < lanes.size(); ++l) {
+    const auto& [f, p] = lanes[l];
+    INFO("lane " << l << ", fork " << f);
+    const SoloRun solo = run_solo(forks[f], 1, p.alpha != 0.0 ? &p : nullptr, steps);
+    CHECK(divergence(batch.capture(static_cast<int>(l)), solo.end).empty());
+  }
+}
+
+TEST_CASE("respond_all over several forks gives each fork's respond() responses bit for bit", "[batched]") {
+  const std::vector<ForkPoint> forks = task_forks();
+  // per fork 3 perturbed replicas at k = 1 and 2 at k = 5 (a group of 4 and
+  // one of 3 with its reference): alone per fork, every group but the first
+  // fork's k = 1 would run alone or padded; together they fill batches
+  std::vector<ForkReplicas> work;
+  for (const auto& f : forks) {
+    std::vector<Perturbation> ps;
+    for (const double omega : {2.0, 5.0, 9.0}) ps.push_back(pulse(PulseKind::PressurePlus, PulseShape::Train, 0.02, omega));
+    for (const auto kind : {PulseKind::ShearMinus, PulseKind::PressureMinus}) ps.push_back(pulse(kind, PulseShape::Train, 0.02, 300.0));
+    ps.push_back(pulse(PulseKind::PressurePlus, PulseShape::Train, 0.0, 3.0));  // alpha = 0: the reference
+    work.push_back({&f, ps});
+  }
+  ReferenceCache one_by_one;
+  std::vector<std::vector<Response>> expected(work.size());
+  for (std::size_t f = 0; f < work.size(); ++f)
+    for (const auto& p : work[f].perturbations) expected[f].push_back(respond(forks[f], p, one_by_one));
+  ReferenceCache cache;
+  const auto got = respond_all(work, cache);
+  REQUIRE(got.size() == work.size());
+  for (std::size_t f = 0; f < work.size(); ++f) {
+    REQUIRE(got[f].size() == expected[f].size());
+    for (std::size_t n = 0; n < got[f].size(); ++n) {
+      INFO("fork " << f << ", replica " << n);
+      CHECK(same_bits(got[f][n].dX, expected[f][n].dX));
+      CHECK(same_bits(got[f][n].dZ, expected[f][n].dZ));
+      CHECK(got[f][n].k == expected[f][n].k);
+      REQUIRE(got[f][n].layers.size() == expected[f][n].layers.size());
+      for (std::size_t z = 0; z < got[f][n].layers.size(); ++z)
+        CHECK(same_bits(got[f][n].layers[z].dx, expected[f][n].layers[z].dx));
+    }
+  }
+  CHECK(cache.runs() == one_by_one.runs());  // one reference per fork and k
 }
 
 TEST_CASE("when a lane's guard fires, respond_all reports the solo engine's error word for word", "[batched]") {

@@ -254,7 +254,7 @@ TEST_CASE("loaded-bottom replicas: alpha = 0 forcing on both plates is the refer
   const Engine prototype = replica_engine(fork, 1);
   BatchedEngine batch(prototype, static_cast<int>(pulses.size()) + 1);  // lane 0: the reference
   for (std::size_t n = 0; n < pulses.size(); ++n)
-    batch.set_plate_forcing(static_cast<int>(n) + 1, pulse_forcing(fork, pulses[n], batch.step_count(), batch.dt()),
+    batch.set_plate_forcing(static_cast<int>(n) + 1, pulse_forcing(fork, pulses[n], batch.step_count(static_cast<int>(n) + 1), batch.dt()),
                             pulses[n].plates == PulsePlates::Both);
   batch.run_steps(steps);
   CHECK(divergence(batch.capture(0), reference.capture()).empty());
