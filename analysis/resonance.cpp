@@ -181,7 +181,7 @@ std::vector<double> refinement_frequencies(const std::vector<double>& omegas,
   if (!found || b - a < tol * *e.omega_tr) return {};
   const double middle = std::sqrt(a * b);
   if (!(middle > a && middle < b)) return {};
-  return {std::sqrt(a * middle), middle, std::sqrt(middle * b)};
+  return {middle};
 }
 
 }  // namespace slipfork

@@ -51,11 +51,10 @@ Resonance estimate_resonance(const std::vector<double>& omegas, const std::vecto
 // none when done. From estimate_resonance's omega_tr (of the mean curve over the forks) and the
 // two neighbouring frequencies a <= omega_tr <= b (of those with a mean): none when the peak has
 // no estimate (edge of the grid, too few frequencies, no responses) or b - a is already
-// narrower than tol omega_tr; otherwise the geometric middle m = sqrt(a b) and the quarter
-// points sqrt(a m) and sqrt(m b), so a step divides the interval by 4 and its replicas batch
-// (with the reference, 4 lanes at a fork: one step costs about one replica alone). Each is
-// correctly rounded on every platform; none when m is not strictly inside (a bracket a few ulps
-// wide). Pure: a sweep that adds them, stores their responses and asks again closes in on
+// narrower than tol omega_tr; otherwise the geometric middle m = sqrt(a b), so a step halves
+// the interval at one replica per fork (a sweep's unit of three forks runs a step's three
+// replicas as one batch). m is correctly rounded on every platform; none when it is not
+// strictly inside (a bracket a few ulps wide). Pure: a sweep that adds them, stores their responses and asks again closes in on
 // omega_tr, and asks for the same frequencies from any stored prefix.
 std::vector<double> refinement_frequencies(const std::vector<double>& omegas,
                                            const std::vector<std::vector<double>>& responses, double tol);

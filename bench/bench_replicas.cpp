@@ -456,8 +456,10 @@ int main(int argc, char** argv) {
     // BatchedEngines of batch_size() lanes (set-up, steps); alternated,
     // --batch-repeat pairs. Every lane's final state must equal
     // its solo run's bit for bit; batched_vs_solo is the median of the
-    // pairs' ratios, each pair a solo run then a batched one. Then the per-lane rate of one BatchedEngine
-    // at other lane counts (--batch-widths).
+    // pairs' ratios, each pair a solo run then a batched one. Then, per
+    // --batch-widths entry w, w replicas per fork at --batch-forks forks run
+    // as respond_all runs a sweep's unit of fork tasks, alternated with the
+    // same replicas alone in the same way.
     // Timed in CPU seconds of this thread: on a shared machine wall time
     // carries other work's noise, CPU time much less of it.
     {
@@ -560,14 +562,9 @@ int main(int argc, char** argv) {
       for (const int w : batch_widths) {
         if (w < 2) continue;
         std::vector<slipfork::ForkReplicas> work;
-        for (const auto& f : task_forks) {
-          slipfork::Perturbation reference = pert;
-          reference.alpha = 0;  // the reference itself: a lane of its own when not cached
-          reference.omega = batch_omega_min;
-          std::vector<slipfork::Perturbation> replicas{reference};
-          for (const auto& p : lane_pulses(w)) replicas.push_back(p);
-          work.push_back({&f, replicas});
-        }
+        // the w - 1 trains of each fork; its reference, not cached, is run
+        // once beside them (a lane of its own, or alone)
+        for (const auto& f : task_forks) work.push_back({&f, lane_pulses(w)});
         // alternated: the replicas alone, then batched; the median of the pairs' ratios
         std::vector<double> ratios;
         double t = 1e300;

@@ -242,7 +242,7 @@ TEST_CASE("resonance inputs are validated", "[resonance]") {
 TEST_CASE("refinement_frequencies divides the interval omega_tr lies in, in ln omega", "[resonance]") {
   const std::vector<double> omegas{1.0, 2.0, 4.0, 16.0, 32.0};
   // the vertex is above the grid peak (4): the interval [4, 16]; mirrored, below it: [2, 4].
-  // Both are wider than 4 tol omega_tr: the quarter points and the middle, correctly rounded.
+  // Both are wider than tol omega_tr: the geometric middle, correctly rounded.
   for (const auto& [curve, a, b] : {std::tuple{std::vector<double>{0.1, 0.5, 1.0, 0.9, 0.1}, 4.0, 16.0},
                                     std::tuple{std::vector<double>{0.1, 0.9, 1.0, 0.4, 0.1}, 2.0, 4.0}}) {
     const std::vector<std::vector<double>> responses{curve};
@@ -251,13 +251,14 @@ TEST_CASE("refinement_frequencies divides the interval omega_tr lies in, in ln o
     REQUIRE(*r.omega_tr >= a);
     REQUIRE(*r.omega_tr <= b);
     const double m = std::sqrt(a * b);
-    CHECK(refinement_frequencies(omegas, responses, 0.01) == std::vector<double>{std::sqrt(a * m), m, std::sqrt(m * b)});
+    CHECK(refinement_frequencies(omegas, responses, 0.01) == std::vector<double>{m});
   }
   // an interval narrower than tol omega_tr: done; wider: divided
   const std::vector<double> fine{1.0, 3.99, 4.0, 4.01, 8.0};
   const std::vector<std::vector<double>> peak{{0.1, 0.9, 1.0, 0.9, 0.1}};
   CHECK(refinement_frequencies(fine, peak, 0.01).empty());
-  CHECK(refinement_frequencies(fine, peak, 0.001).size() == 3);
+  CHECK(refinement_frequencies(fine, peak, 0.001) == std::vector<double>{std::sqrt(3.99 * 4.0)});
+  // (symmetric in omega, not in ln omega: the vertex lies just below 4, in [3.99, 4])
   // a peak at the edge of the grid is not bracketed: nothing to divide
   CHECK(refinement_frequencies(omegas, {{1.0, 0.5, 0.3, 0.2, 0.1}}, 0.01).empty());
   CHECK(refinement_frequencies(omegas, {{0.1, 0.2, 0.3, 0.5, 1.0}}, 0.01).empty());
