@@ -37,7 +37,7 @@ for it in 1 100; do
 done
 llvm-mca -mcpu=icelake-server -iterations=100 -bottleneck-analysis "$work/driven.s" 2> /dev/null | grep -E "Resource Pressure  |Register Dependencies"
 (cd "$work" && perf record -q -e cpu-clock -F 2000 -o batched.data "$OLDPWD/$build/bench_replicas" --batched-only \
-  --batch-lanes 8 --batch-widths 8 --repeat 1 --t0 50 > batched.txt 2> /dev/null)
+  --batch-lanes 8 --batch-widths 8 --batch-forks 1 --repeat 1 --t0 50 > batched.txt 2> /dev/null)
 grep -E "^batch_width 8|^batched_equals_solo" "$work/batched.txt"
 /usr/bin/python3 bench/roofline/hot_loop.py "$work/batched.data" "slipfork::(anonymous namespace)::lane_forces_avx512<8>" "$work/batched.s"
 for it in 1 100; do
