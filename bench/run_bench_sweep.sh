@@ -100,7 +100,9 @@ for p in $ranks_list; do
   dir=$work/P$p
   [[ $run = 1 ]] || dir=$work/P$p.run$run
   mkdir -p "$dir"
-  cp -r "$work/trajectory/traj.h5" "$work/trajectory/traj.h5.seg" "$work/trajectory/job.toml" "$dir/"  # the trajectory is traj.h5 and its segments
+  cp "$work/trajectory/traj.h5" "$work/trajectory/job.toml" "$dir/"
+  # a finished `slipfork run` leaves one file; segments, where a file still has them
+  if [ -d "$work/trajectory/traj.h5.seg" ]; then cp -r "$work/trajectory/traj.h5.seg" "$dir/"; fi
   if [[ $p = 1 ]]; then cmd=("$exe" sweep job.toml)
   else cmd=(mpirun --oversubscribe -np "$p" "$exe" sweep job.toml); fi
   t0=$(now)
