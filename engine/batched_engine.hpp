@@ -26,27 +26,14 @@
 #pragma once
 #include <array>
 #include <cstdint>
-#include <new>
 #include <vector>
 
+#include "engine/cache_line.hpp"
 #include "engine/engine.hpp"
 #include "engine/neighbours.hpp"
 
 namespace slipfork {
 
-// Allocates on 64-byte boundaries, so that the eight lanes of one particle
-// (or pair) fill exactly one cache line.
-template <class T>
-struct CacheLineAllocator {
-  using value_type = T;
-  CacheLineAllocator() = default;
-  template <class U>
-  CacheLineAllocator(const CacheLineAllocator<U>&) {}
-  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
-  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t(64)); }
-  template <class U>
-  bool operator==(const CacheLineAllocator<U>&) const { return true; }
-};
 // A near pair's block in the batched engine: its springs' x, y and z lines
 // of lanes, then one line of what the force kernel needs of the pair that
 // the lanes share, each the portable kernel's or the law's own expression of

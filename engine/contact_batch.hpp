@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "engine/cache_line.hpp"
+
 #include "engine/contact_law.hpp"
 #include "engine/neighbours.hpp"
 #include "engine/state.hpp"
@@ -51,11 +53,11 @@ struct ContactBatch {
   // (f, -r_i t, 0, 0), and what it subtracts from j's, (f, r_j t, 0, 0), where
   // f is the force on i and t the torque vector (torque on i is -r_i t, on j
   // -r_j t); adding -r_i t is subtracting r_i t, bit for bit
-  std::vector<double> fi8, fj8;
+  CacheLineVector<double> fi8, fj8;
   // per particle accumulator, eight doubles each: (force, torque, 0, 0);
-  // zero between evaluations
-  std::vector<double> force8;
-  std::vector<double> pos4;  // scratch of the AVX-512 selection: positions as rows (x, y, z, 0)
+  // zero between evaluations; a row per cache line
+  CacheLineVector<double> force8;
+  CacheLineVector<double> pos4;  // scratch of the AVX-512 selection: positions as rows (x, y, z, 0)
 
   // Sizes the buffers and fills the slot tables after a list build.
   void prepare(const NeighbourList& list, const Particles& p, double guard_sq, double near_margin);
