@@ -137,6 +137,9 @@ class Master {
   }
 
  private:
+  // One fork task's or drive task's result.
+  using WorkResult = std::variant<TaskResult, DriveResult>;
+
   // Nothing runs, and nothing is left to hand out.
   bool idle() const { return in_flight_ == 0 && !held_ && campaign_->exhausted(); }
 
@@ -186,9 +189,6 @@ class Master {
       }
     }
   }
-
-  // One unit of work's result.
-  using WorkResult = std::variant<TaskResult, DriveResult>;
 
   // A result that has arrived joins the next write (flush): every result
   // that arrives while rank 0 writes goes into one write, so rank 0's cost

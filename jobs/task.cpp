@@ -89,60 +89,58 @@ void task_rows(const SweepJob& job, const Task& task, const ForkPoint& fork, con
 
 ReplicaMode replica_mode(const SweepJob& job) { return job.solo_replicas ? ReplicaMode::Solo : ReplicaMode::Batched; }
 
+// Tasks of one trajectory, their replicas together (batched by step divisor
+// across their forks, one reference per fork and k, none when an earlier
+// task at that fork ran it); their wall time shared out by replica steps.
+std::vector<TaskResult> run_together(const SweepJob& job, const std::vector<Task>& tasks, TaskCache& cache) {
+  const auto start = std::chrono::steady_clock::now();
+  std::set<std::int64_t> steps;
+  for (const Task& task : tasks) {
+    if (task.trajectory != tasks.front().trajectory) throw std::invalid_argument("run_tasks: tasks of one trajectory");
+    steps.insert(task.fork_step);
+  }
+  std::size_t missing = 0;
+  for (const std::int64_t step : steps) missing += cache.forks.count(step) ? 0 : 1;
+  make_room(cache, tasks.front().trajectory, missing);
+  std::vector<TaskResult> results(tasks.size());
+  std::vector<ForkReplicas> work;
+  std::vector<std::set<std::int64_t>> references;
+  for (std::size_t t = 0; t < tasks.size(); ++t) {
+    const ForkPoint& fork = task_fork(job, tasks[t], cache, results[t].replica_steps);
+    work.push_back({&fork, perturbations_of(job, tasks[t])});
+    // a reference two tasks at one fork share counts for the first
+    std::set<std::int64_t> needed = references_needed(fork, work.back().perturbations, cache.references);
+    for (std::size_t u = 0; u < t; ++u)
+      if (tasks[u].fork_step == tasks[t].fork_step)
+        for (const std::int64_t k : references[u]) needed.erase(k);
+    references.push_back(std::move(needed));
+  }
+  const auto responses = respond_all(work, cache.references, replica_mode(job));
+  double total_steps = 0;
+  for (std::size_t t = 0; t < tasks.size(); ++t) {
+    task_rows(job, tasks[t], *work[t].fork, responses[t], references[t], results[t]);
+    total_steps += results[t].replica_steps;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  for (TaskResult& result : results)
+    result.seconds = tasks.size() == 1 ? seconds
+                     : total_steps > 0 ? seconds * result.replica_steps / total_steps
+                                       : seconds / static_cast<double>(tasks.size());
+  return results;
+}
+
 }  // namespace
 
 TaskResult run_task(const SweepJob& job, const Task& task, TaskCache& cache) {
-  const auto start = std::chrono::steady_clock::now();
-  TaskResult out;
-  make_room(cache, task.trajectory, cache.forks.count(task.fork_step) ? 0 : 1);
-  const ForkPoint& fork = task_fork(job, task, cache, out.replica_steps);
-  const std::vector<Perturbation> perturbations = perturbations_of(job, task);
-  // The fork's replicas together: batched by step divisor, one reference per k
-  // (none when an earlier task at this fork ran it).
-  const std::set<std::int64_t> references = references_needed(fork, perturbations, cache.references);
-  task_rows(job, task, fork, respond_all(fork, perturbations, cache.references, replica_mode(job)), references, out);
-  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  return out;
+  return std::move(run_together(job, {task}, cache).front());
 }
 
 std::vector<TaskOutcome> run_tasks(const SweepJob& job, const std::vector<Task>& tasks, TaskCache& cache) {
   std::vector<TaskOutcome> outcomes(tasks.size());
   if (tasks.size() > 1) {
     try {
-      const auto start = std::chrono::steady_clock::now();
-      std::set<std::int64_t> steps;
-      for (const Task& task : tasks) {
-        if (task.trajectory != tasks.front().trajectory) throw std::invalid_argument("run_tasks: tasks of one trajectory");
-        steps.insert(task.fork_step);
-      }
-      std::size_t missing = 0;
-      for (const std::int64_t step : steps) missing += cache.forks.count(step) ? 0 : 1;
-      make_room(cache, tasks.front().trajectory, missing);
-      std::vector<TaskResult> results(tasks.size());
-      std::vector<ForkReplicas> work;
-      std::vector<std::set<std::int64_t>> references;
-      for (std::size_t t = 0; t < tasks.size(); ++t) {
-        const ForkPoint& fork = task_fork(job, tasks[t], cache, results[t].replica_steps);
-        work.push_back({&fork, perturbations_of(job, tasks[t])});
-        // a reference two tasks at one fork share counts for the first
-        std::set<std::int64_t> needed = references_needed(fork, work.back().perturbations, cache.references);
-        for (std::size_t u = 0; u < t; ++u)
-          if (tasks[u].fork_step == tasks[t].fork_step)
-            for (const std::int64_t k : references[u]) needed.erase(k);
-        references.push_back(std::move(needed));
-      }
-      const auto responses = respond_all(work, cache.references, replica_mode(job));
-      double total_steps = 0;
-      for (std::size_t t = 0; t < tasks.size(); ++t) {
-        task_rows(job, tasks[t], *work[t].fork, responses[t], references[t], results[t]);
-        total_steps += results[t].replica_steps;
-      }
-      // the wall time shared out by replica steps
-      const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      for (std::size_t t = 0; t < tasks.size(); ++t) {
-        results[t].seconds = total_steps > 0 ? seconds * results[t].replica_steps / total_steps : seconds / static_cast<double>(tasks.size());
-        outcomes[t].result = std::move(results[t]);
-      }
+      std::vector<TaskResult> results = run_together(job, tasks, cache);
+      for (std::size_t t = 0; t < tasks.size(); ++t) outcomes[t].result = std::move(results[t]);
       return outcomes;
     } catch (const std::exception&) {
       // each task alone, so that a failure is its own task's

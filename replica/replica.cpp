@@ -172,6 +172,10 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
       // three lanes left: their last fork's reference (run again, the same
       // bits) makes them a batch of four, cheaper than the three alone
       if (lanes.size() % 8 == 3 && lanes.back().pulse) lanes.push_back({lanes.back().fork, nullptr});
+      // where a perturbed lane's end goes
+      auto end_of = [&](const Lane& lane) -> ReplicaEnd& {
+        return perturbed[lane.fork][static_cast<std::size_t>(lane.pulse - forks[lane.fork].perturbations.data())];
+      };
       std::size_t next = 0;
       while (const int take = batch_size(lanes.size() - next)) {
         const std::vector<Lane> batch(lanes.begin() + static_cast<std::ptrdiff_t>(next),
@@ -179,17 +183,13 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
         next += static_cast<std::size_t>(take);
         std::vector<ReplicaEnd> ends = run_batch(forks, kk, tau, batch);
         for (std::size_t l = 0; l < batch.size(); ++l) {
-          const ForkReplicas& fork = forks[batch[l].fork];
-          if (batch[l].pulse) perturbed[batch[l].fork][static_cast<std::size_t>(batch[l].pulse - fork.perturbations.data())] = std::move(ends[l]);
-          else cache.put(*fork.fork, kk, tau, std::move(ends[l]));
+          if (batch[l].pulse) end_of(batch[l]) = std::move(ends[l]);
+          else cache.put(*forks[batch[l].fork].fork, kk, tau, std::move(ends[l]));
         }
       }
-      for (; next < lanes.size(); ++next) {  // alone
-        const ForkReplicas& fork = forks[lanes[next].fork];
+      for (; next < lanes.size(); ++next)  // alone
         if (const Perturbation* pulse = lanes[next].pulse)
-          perturbed[lanes[next].fork][static_cast<std::size_t>(pulse - fork.perturbations.data())] =
-              run_replica(*fork.fork, kk, tau, pulse);
-      }
+          end_of(lanes[next]) = run_replica(*forks[lanes[next].fork].fork, kk, tau, pulse);
       // every fork's reference, alone when no batch took it
       for (std::size_t f = f0; f < forks.size(); ++f)
         for (std::size_t n = 0; n < forks[f].perturbations.size(); ++n)
