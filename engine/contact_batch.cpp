@@ -389,7 +389,6 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
   const int n_all = p.total();
   double* F = b.force8.data();
   alignas(64) double scratch[8];
-  alignas(64) double new_sx[8], new_sy[8], new_sz[8];
   __m512d acc = _mm512_setzero_pd();
   int prev_i = -1;  // the row of the previous entry
   const __m512d guard = _mm512_set1_pd(b.guard_sq);
@@ -426,9 +425,12 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
 
 #undef gather
 #undef rows
-    _mm512_store_pd(new_sx, shear0);
-    _mm512_store_pd(new_sy, shear1);
-    _mm512_store_pd(new_sz, shear2);
+    {  // the springs back to their list slots (distinct slots, so one scatter each)
+      const __m256i vk = _mm256_maskz_loadu_epi32(live, bk + m);
+      _mm512_mask_i32scatter_pd(shear_x, live, vk, shear0, 8);
+      _mm512_mask_i32scatter_pd(shear_y, live, vk, shear1, 8);
+      _mm512_mask_i32scatter_pd(shear_z, live, vk, shear2, 8);
+    }
 
     // the rows of fi8 and fj8: columns fx fy fz (-)r t 0 0, transposed
     __m512d oi[8] = {fx, fy, fz,
@@ -454,10 +456,7 @@ __attribute__((target("avx512f,avx512vl,avx512dq"))) bool evaluate_avx512(const 
     prev_i = bi[m + count - 1];
     for (std::size_t q = 0; q < count; ++q) {
       const std::size_t e = m + q;
-      const int i = bi[e], j = bj[e], k = bk[e];
-      shear_x[k] = new_sx[q];  // the spring back to its list slot
-      shear_y[k] = new_sy[q];
-      shear_z[k] = new_sz[q];
+      const int i = bi[e], j = bj[e];
       // keep the running sum within a row; store it at the row's last entry
       const __mmask8 keep = static_cast<__mmask8>(-static_cast<int>((same_row >> q) & 1u));
       const std::uintptr_t last = -static_cast<std::uintptr_t>((row_end >> q) & 1u);  // all ones at the row's end

@@ -44,6 +44,104 @@ SLIPFORK_KERNEL_BODY bool all_bounded_body(int n, const double* __restrict a) {
 }
 SLIPFORK_ISA_DISPATCH(bool, all_bounded, (int n, const double* a), (n, a))
 
+// Velocity Verlet's first half for the grains: v and omega kicked by half a
+// step of their forces and torques, the positions drifted by the kicked v,
+// element by element.
+SLIPFORK_KERNEL_BODY void kick_drift_grains_body(Particles& p, double hdt, double dt) {
+  const int ng = p.n_grains;
+  double* __restrict x = p.x.data();
+  double* __restrict y = p.y.data();
+  double* __restrict z = p.z.data();
+  double* __restrict vx = p.vx.data();
+  double* __restrict vy = p.vy.data();
+  double* __restrict vz = p.vz.data();
+  double* __restrict wx = p.wx.data();
+  double* __restrict wy = p.wy.data();
+  double* __restrict wz = p.wz.data();
+  const double* __restrict fx = p.fx.data();
+  const double* __restrict fy = p.fy.data();
+  const double* __restrict fz = p.fz.data();
+  const double* __restrict tx = p.tx.data();
+  const double* __restrict ty = p.ty.data();
+  const double* __restrict tz = p.tz.data();
+  const double* __restrict im = p.inv_mass.data();
+  const double* __restrict ii = p.inv_inertia.data();
+  // distinct arrays: spare GCC its alias checks, which it gives up on past ten
+#pragma GCC ivdep
+  for (int i = 0; i < ng; ++i) {
+    const double dtfm = hdt * im[i];
+    vx[i] += dtfm * fx[i];
+    vy[i] += dtfm * fy[i];
+    vz[i] += dtfm * fz[i];
+    x[i] += dt * vx[i];
+    y[i] += dt * vy[i];
+    z[i] += dt * vz[i];
+    const double dtir = hdt * ii[i];
+    wx[i] += dtir * tx[i];
+    wy[i] += dtir * ty[i];
+    wz[i] += dtir * tz[i];
+  }
+}
+SLIPFORK_ISA_DISPATCH(void, kick_drift_grains, (Particles & p, double hdt, double dt), (p, hdt, dt))
+
+// Velocity Verlet's closing half kick for the grains, in one pass with what
+// reads the same elements: with Damped, the viscous damping first (force less
+// g m v, torque less g I omega); and the guard's bound, whether every
+// position, velocity and spin is at most 1e300 in magnitude (a NaN is not).
+template <bool Damped>
+SLIPFORK_KERNEL_BODY bool kick_closing_body(Particles& p, double hdt, double g) {
+  const int ng = p.n_grains;
+  const double* __restrict x = p.x.data();
+  const double* __restrict y = p.y.data();
+  const double* __restrict z = p.z.data();
+  double* __restrict vx = p.vx.data();
+  double* __restrict vy = p.vy.data();
+  double* __restrict vz = p.vz.data();
+  double* __restrict wx = p.wx.data();
+  double* __restrict wy = p.wy.data();
+  double* __restrict wz = p.wz.data();
+  double* __restrict fx = p.fx.data();
+  double* __restrict fy = p.fy.data();
+  double* __restrict fz = p.fz.data();
+  double* __restrict tx = p.tx.data();
+  double* __restrict ty = p.ty.data();
+  double* __restrict tz = p.tz.data();
+  const double* __restrict im = p.inv_mass.data();
+  const double* __restrict ii = p.inv_inertia.data();
+  double unbounded = 0;  // a select GCC vectorises, where it would not an or of bools
+#pragma GCC ivdep
+  for (int i = 0; i < ng; ++i) {
+    if constexpr (Damped) {
+      const double m = 1.0 / im[i], inertia = 1.0 / ii[i];
+      fx[i] -= g * m * vx[i];
+      fy[i] -= g * m * vy[i];
+      fz[i] -= g * m * vz[i];
+      tx[i] -= g * inertia * wx[i];
+      ty[i] -= g * inertia * wy[i];
+      tz[i] -= g * inertia * wz[i];
+    }
+    const double dtfm = hdt * im[i];
+    vx[i] += dtfm * fx[i];
+    vy[i] += dtfm * fy[i];
+    vz[i] += dtfm * fz[i];
+    const double dtir = hdt * ii[i];
+    wx[i] += dtir * tx[i];
+    wy[i] += dtir * ty[i];
+    wz[i] += dtir * tz[i];
+    const double bound = 1e300;
+    const bool bounded = (std::fabs(x[i]) <= bound) & (std::fabs(y[i]) <= bound) & (std::fabs(z[i]) <= bound) &
+                         (std::fabs(vx[i]) <= bound) & (std::fabs(vy[i]) <= bound) & (std::fabs(vz[i]) <= bound) &
+                         (std::fabs(wx[i]) <= bound) & (std::fabs(wy[i]) <= bound) & (std::fabs(wz[i]) <= bound);
+    unbounded = bounded ? unbounded : 1.0;
+  }
+  return unbounded == 0;
+}
+SLIPFORK_KERNEL_BODY bool kick_grains_closing_body(Particles& p, double hdt, double g, bool damped) {
+  return damped ? kick_closing_body<true>(p, hdt, g) : kick_closing_body<false>(p, hdt, g);
+}
+SLIPFORK_ISA_DISPATCH(bool, kick_grains_closing, (Particles & p, double hdt, double g, bool damped),
+                      (p, hdt, g, damped))
+
 }  // namespace
 
 void Particles::resize(int grains, int bottom, int top) {
@@ -286,17 +384,9 @@ void Engine::sum_plate_forces() {
   }
 }
 
-void Engine::apply_viscous_damping() {
+// The plates' share of the viscous damping; the grains' is in the closing kick.
+void Engine::damp_plates() {
   const double g = viscous_damping_;
-  for (int i = 0; i < p_.n_grains; ++i) {
-    const double m = 1.0 / p_.inv_mass[i], inertia = 1.0 / p_.inv_inertia[i];
-    p_.fx[i] -= g * m * p_.vx[i];
-    p_.fy[i] -= g * m * p_.vy[i];
-    p_.fz[i] -= g * m * p_.vz[i];
-    p_.tx[i] -= g * inertia * p_.wx[i];
-    p_.ty[i] -= g * inertia * p_.wy[i];
-    p_.tz[i] -= g * inertia * p_.wz[i];
-  }
   plate_.FX -= g * plate_.mass * plate_.VX;
   plate_.FZ -= g * plate_.mass * plate_.VZ;
   if (bottom_.loaded) bottom_.FZ -= g * bottom_.mass * bottom_.VZ;
@@ -313,48 +403,6 @@ void Engine::reset_forces() {
   sum_plate_forces();
 }
 
-// Half kick of the grains' v and omega by their forces and torques; with
-// Drift, the positions drift by the kicked v in between (velocity Verlet's
-// first half), element by element in the same order either way.
-template <bool Drift>
-void Engine::kick_grains(double hdt, double dt) {
-  const int ng = p_.n_grains;
-  double* __restrict x = p_.x.data();
-  double* __restrict y = p_.y.data();
-  double* __restrict z = p_.z.data();
-  double* __restrict vx = p_.vx.data();
-  double* __restrict vy = p_.vy.data();
-  double* __restrict vz = p_.vz.data();
-  double* __restrict wx = p_.wx.data();
-  double* __restrict wy = p_.wy.data();
-  double* __restrict wz = p_.wz.data();
-  const double* __restrict fx = p_.fx.data();
-  const double* __restrict fy = p_.fy.data();
-  const double* __restrict fz = p_.fz.data();
-  const double* __restrict tx = p_.tx.data();
-  const double* __restrict ty = p_.ty.data();
-  const double* __restrict tz = p_.tz.data();
-  const double* __restrict im = p_.inv_mass.data();
-  const double* __restrict ii = p_.inv_inertia.data();
-  // distinct arrays: spare GCC its alias checks, which it gives up on past ten
-#pragma GCC ivdep
-  for (int i = 0; i < ng; ++i) {
-    const double dtfm = hdt * im[i];
-    vx[i] += dtfm * fx[i];
-    vy[i] += dtfm * fy[i];
-    vz[i] += dtfm * fz[i];
-    if constexpr (Drift) {
-      x[i] += dt * vx[i];
-      y[i] += dt * vy[i];
-      z[i] += dt * vz[i];
-    }
-    const double dtir = hdt * ii[i];
-    wx[i] += dtir * tx[i];
-    wy[i] += dtir * ty[i];
-    wz[i] += dtir * tz[i];
-  }
-}
-
 // Half kick of the plates' velocities.
 void Engine::kick_plates(double hdt) {
   plate_.VX += hdt * plate_.FX / plate_.mass;
@@ -365,7 +413,7 @@ void Engine::kick_plates(double hdt) {
 void Engine::step() {
   auto clock = Clock::now();
   const double dt = dt_, hdt = 0.5 * dt_;  // locals: the stores below cannot alias them
-  kick_grains<true>(hdt, dt);
+  kick_drift_grains(p_, hdt, dt);
   kick_plates(hdt);
   plate_.X += dt * plate_.VX;
   plate_.Z += dt * plate_.VZ;
@@ -384,22 +432,21 @@ void Engine::step() {
   times_.contacts += seconds_since(clock);
 
   sum_plate_forces();
-  if (viscous_damping_ > 0) apply_viscous_damping();
-  kick_grains<false>(hdt, dt);
+  const bool damped = viscous_damping_ > 0;
+  if (damped) damp_plates();
+  const bool bounded = kick_grains_closing(p_, hdt, damped ? viscous_damping_ : 0.0, damped);
   kick_plates(hdt);
-  check_guard();
+  check_guard(bounded);
   times_.integration += seconds_since(clock);
 }
 
-void Engine::check_guard() const {
+void Engine::check_guard(bool grains_bounded) const {
   // One cheap sum per step; only a non-finite sum pays for the search.
-  // Cheaper still, first: when every value is at most 1e300 in magnitude,
-  // the sum of these 9 n + 4 values is finite for certain (n < 10^6).
+  // Cheaper still, first: when every value is at most 1e300 in magnitude
+  // (the closing kick's test), the sum of these 9 n + 4 values is finite
+  // for certain (n < 10^6).
   const int ng = p_.n_grains;
-  if (!overlap_flag_ && ng < 1000000 && all_bounded(ng, p_.x.data()) && all_bounded(ng, p_.y.data()) &&
-      all_bounded(ng, p_.z.data()) && all_bounded(ng, p_.vx.data()) && all_bounded(ng, p_.vy.data()) &&
-      all_bounded(ng, p_.vz.data()) && all_bounded(ng, p_.wx.data()) && all_bounded(ng, p_.wy.data()) &&
-      all_bounded(ng, p_.wz.data())) {
+  if (!overlap_flag_ && ng < 1000000 && grains_bounded) {
     const double plate[] = {plate_.X, plate_.Z, plate_.VX, plate_.VZ, bottom_.Z, bottom_.VZ};
     if (all_bounded(6, plate)) return;
   }

@@ -114,10 +114,9 @@ class Engine {
   void rebuild();
   void compute_forces();
   void sum_plate_forces();
-  void apply_viscous_damping();
-  void check_guard() const;
-  template <bool Drift>
-  void kick_grains(double hdt, double dt);
+  void damp_plates();
+  // grains_bounded: every grain's position, velocity and spin at most 1e300 in magnitude
+  void check_guard(bool grains_bounded) const;
   void kick_plates(double hdt);
   bool near_moved() const;
   void refresh_near();

@@ -125,6 +125,24 @@ TEST_CASE("a non-finite value stops the engine naming the step, grain and quanti
   }
 }
 
+TEST_CASE("a non-finite spin alone stops the engine in the step it appears", "[cli]") {
+  // Grain 17 far above the top plate, touching nothing: its NaN spin reaches
+  // no other value, so only the test of the spins can see it.
+  Engine engine = prepare(small_scene());
+  engine.run_steps(5);
+  Particles& p = engine.mutable_particles();
+  p.z[17] = engine.plate().Z + 100 * p.radius[17];
+  p.wz[17] = std::numeric_limits<double>::quiet_NaN();
+  try {
+    engine.step();
+    FAIL("no error");
+  } catch (const SimulationError& e) {
+    const std::string msg = e.what();
+    INFO(msg);
+    CHECK(msg.find("step 6: grain 17 has non-finite wz") != std::string::npos);
+  }
+}
+
 TEST_CASE("an overlap above the guard stops the run with exit 3, the last snapshot intact", "[cli]") {
   const fs::path dir = scratch_dir("cli_guard");
   const std::string traj = (dir / "t.h5").string();
