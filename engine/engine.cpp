@@ -18,24 +18,6 @@ double seconds_since(Clock::time_point& t) {
 }
 
 
-// Whether some grain moved further than sqrt(limit) from where it was at the
-// build: max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither), and
-// GCC vectorises this select, not a max or an or of bools.
-SLIPFORK_KERNEL_BODY bool moved_beyond_body(int n, const double* __restrict x, const double* __restrict y,
-                                            const double* __restrict z, const double* __restrict bx,
-                                            const double* __restrict by, const double* __restrict bz, double limit) {
-  double far = 0;
-  for (int i = 0; i < n; ++i) {
-    const double dx = x[i] - bx[i], dy = y[i] - by[i], dz = z[i] - bz[i];
-    far = dx * dx + dy * dy + dz * dz > limit ? 1.0 : far;
-  }
-  return far != 0;
-}
-SLIPFORK_ISA_DISPATCH(bool, moved_beyond,
-                      (int n, const double* x, const double* y, const double* z, const double* bx, const double* by,
-                       const double* bz, double limit),
-                      (n, x, y, z, bx, by, bz, limit))
-
 // Whether every a[i] is at most 1e300 in magnitude (a NaN is not).
 SLIPFORK_KERNEL_BODY bool all_bounded_body(int n, const double* __restrict a) {
   double out = 0;
@@ -44,11 +26,35 @@ SLIPFORK_KERNEL_BODY bool all_bounded_body(int n, const double* __restrict a) {
 }
 SLIPFORK_ISA_DISPATCH(bool, all_bounded, (int n, const double* a), (n, a))
 
+// Where the grains were (at a build or a refresh), and the square of how far
+// they may go from there.
+struct MovedFrom {
+  const double *x, *y, *z;
+  double limit;
+};
+// Whether some grain is further than sqrt(limit) from where it was at the
+// list's build, and at the near pairs' refresh.
+struct GrainsMoved {
+  bool from_build, from_near;
+};
+
 // Velocity Verlet's first half for the grains: v and omega kicked by half a
 // step of their forces and torques, the positions drifted by the kicked v,
-// element by element.
-SLIPFORK_KERNEL_BODY void kick_drift_grains_body(Particles& p, double hdt, double dt) {
+// element by element; in the same pass, how far the drifted positions are
+// from the build's (bx, by, bz) and the refresh's (nx, ny, nz).
+// max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither), and GCC
+// vectorises this select, not a max or an or of bools.
+SLIPFORK_KERNEL_BODY GrainsMoved kick_drift_grains_body(Particles& p, double hdt, double dt, const MovedFrom& build,
+                                                        const MovedFrom& near) {
   const int ng = p.n_grains;
+  const double* __restrict bx = build.x;
+  const double* __restrict by = build.y;
+  const double* __restrict bz = build.z;
+  const double* __restrict nx = near.x;
+  const double* __restrict ny = near.y;
+  const double* __restrict nz = near.z;
+  const double build_limit = build.limit, near_limit = near.limit;
+  double far_build = 0, far_near = 0;
   double* __restrict x = p.x.data();
   double* __restrict y = p.y.data();
   double* __restrict z = p.z.data();
@@ -80,9 +86,16 @@ SLIPFORK_KERNEL_BODY void kick_drift_grains_body(Particles& p, double hdt, doubl
     wx[i] += dtir * tx[i];
     wy[i] += dtir * ty[i];
     wz[i] += dtir * tz[i];
+    const double bdx = x[i] - bx[i], bdy = y[i] - by[i], bdz = z[i] - bz[i];
+    far_build = bdx * bdx + bdy * bdy + bdz * bdz > build_limit ? 1.0 : far_build;
+    const double ndx = x[i] - nx[i], ndy = y[i] - ny[i], ndz = z[i] - nz[i];
+    far_near = ndx * ndx + ndy * ndy + ndz * ndz > near_limit ? 1.0 : far_near;
   }
+  return {far_build != 0, far_near != 0};
 }
-SLIPFORK_ISA_DISPATCH(void, kick_drift_grains, (Particles & p, double hdt, double dt), (p, hdt, dt))
+SLIPFORK_ISA_DISPATCH(GrainsMoved, kick_drift_grains,
+                      (Particles & p, double hdt, double dt, const MovedFrom& build, const MovedFrom& near),
+                      (p, hdt, dt, build, near))
 
 // Velocity Verlet's closing half kick for the grains, in one pass with what
 // reads the same elements: with Damped, the viscous damping first (force less
@@ -286,14 +299,15 @@ void Engine::place_bottom_plate() {
   }
 }
 
-bool Engine::needs_rebuild() const {
-  const double limit = 0.25 * skin_ * skin_;  // (skin/2)^2
+double Engine::build_limit() const { return 0.25 * skin_ * skin_; }  // (skin/2)^2
+
+bool Engine::needs_rebuild(bool grains_moved) const {
+  const double limit = build_limit();
   const double dX = plate_.X - build_X_, dZ = plate_.Z - build_Z_;
   if (dX * dX + dZ * dZ > limit) return true;
   const double dZb = bottom_.Z - build_Zb_;
   if (bottom_.loaded && dZb * dZb > limit) return true;
-  return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), build_x_.data(), build_y_.data(),
-                      build_z_.data(), limit);
+  return grains_moved;
 }
 
 void Engine::rebuild() {
@@ -313,13 +327,12 @@ void Engine::rebuild() {
   batch_.prepare(list_, p_, overlap_guard_sq_, near_margin_);
 }
 
-bool Engine::near_moved() const {
+bool Engine::near_moved(bool grains_moved) const {
   const double dX = plate_.X - near_X_, dZ = plate_.Z - near_Z_;
   if (dX * dX + dZ * dZ > near_limit_) return true;
   const double dZb = bottom_.Z - near_Zb_;
   if (bottom_.loaded && dZb * dZb > near_limit_) return true;
-  return moved_beyond(p_.n_grains, p_.x.data(), p_.y.data(), p_.z.data(), near_x_.data(), near_y_.data(),
-                      near_z_.data(), near_limit_);
+  return grains_moved;
 }
 
 void Engine::refresh_near() {
@@ -350,8 +363,8 @@ void Engine::store_springs() const {
   springs_stored_ = true;
 }
 
-void Engine::compute_forces() {
-  if (!near_valid_ || near_moved()) refresh_near();
+void Engine::compute_forces(bool grains_moved_from_near) {
+  if (!near_valid_ || near_moved(grains_moved_from_near)) refresh_near();
   const PairTable near = batch_.near_table();
   bool too_close = false;
   const std::size_t n = select_contacts(near, box_, p_, batch_, too_close);
@@ -399,7 +412,7 @@ void Engine::reset_forces() {
   std::fill(list_.shear_x().begin(), list_.shear_x().end(), 0.0);
   std::fill(list_.shear_y().begin(), list_.shear_y().end(), 0.0);
   std::fill(list_.shear_z().begin(), list_.shear_z().end(), 0.0);
-  compute_forces();
+  compute_forces(false);  // the build left the near pairs to refresh
   sum_plate_forces();
 }
 
@@ -413,7 +426,8 @@ void Engine::kick_plates(double hdt) {
 void Engine::step() {
   auto clock = Clock::now();
   const double dt = dt_, hdt = 0.5 * dt_;  // locals: the stores below cannot alias them
-  kick_drift_grains(p_, hdt, dt);
+  const GrainsMoved moved = kick_drift_grains(p_, hdt, dt, {build_x_.data(), build_y_.data(), build_z_.data(), build_limit()},
+                                              {near_x_.data(), near_y_.data(), near_z_.data(), near_limit_});
   kick_plates(hdt);
   plate_.X += dt * plate_.VX;
   plate_.Z += dt * plate_.VZ;
@@ -425,10 +439,10 @@ void Engine::step() {
   place_top_plate();
   times_.integration += seconds_since(clock);
 
-  if (needs_rebuild()) rebuild();
+  if (needs_rebuild(moved.from_build)) rebuild();
   times_.neighbours += seconds_since(clock);
 
-  compute_forces();
+  compute_forces(moved.from_near);
   times_.contacts += seconds_since(clock);
 
   sum_plate_forces();

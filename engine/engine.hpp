@@ -110,15 +110,17 @@ class Engine {
  private:
   void place_top_plate();
   void place_bottom_plate();  // a loaded plate's spheres at its Z, with its VZ
-  bool needs_rebuild() const;
+  double build_limit() const;
+  // grains_moved: some grain further than the limit from its place at the build (the refresh)
+  bool needs_rebuild(bool grains_moved) const;
   void rebuild();
-  void compute_forces();
+  void compute_forces(bool grains_moved_from_near);
   void sum_plate_forces();
   void damp_plates();
   // grains_bounded: every grain's position, velocity and spin at most 1e300 in magnitude
   void check_guard(bool grains_bounded) const;
   void kick_plates(double hdt);
-  bool near_moved() const;
+  bool near_moved(bool grains_moved) const;
   void refresh_near();
   // Brings the list's springs up to date from the near pairs, which own them
   // between refreshes (see ContactBatch); const because it changes no state
