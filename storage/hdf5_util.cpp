@@ -484,17 +484,16 @@ Handle create_group(hid_t parent, const std::string& name) {
 bool exists(hid_t parent, const std::string& name) { return H5Lexists(parent, name.c_str(), H5P_DEFAULT) > 0; }
 
 std::vector<std::string> children(hid_t group) {
+  // One iteration over the links: asking for the k-th name by index instead
+  // sorts the group's whole link table on every call.
   std::vector<std::string> names;
-  H5G_info_t info;
-  if (H5Gget_info(group, &info) < 0) throw Error("HDF5: cannot list group");
-  for (hsize_t k = 0; k < info.nlinks; ++k) {
-    const ssize_t size = H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, nullptr, 0, H5P_DEFAULT);
-    if (size < 0) throw Error("HDF5: cannot list group");
-    std::string name(static_cast<std::size_t>(size) + 1, '\0');
-    H5Lget_name_by_idx(group, ".", H5_INDEX_NAME, H5_ITER_INC, k, name.data(), name.size(), H5P_DEFAULT);
-    name.resize(static_cast<std::size_t>(size));
-    names.push_back(name);
-  }
+  const auto collect = [](hid_t, const char* name, const H5L_info_t*, void* out) -> herr_t {
+    static_cast<std::vector<std::string>*>(out)->emplace_back(name);
+    return 0;
+  };
+  hsize_t position = 0;
+  if (H5Literate(group, H5_INDEX_NAME, H5_ITER_INC, &position, collect, &names) < 0)
+    throw Error("HDF5: cannot list group");
   return names;
 }
 
