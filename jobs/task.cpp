@@ -1,5 +1,6 @@
 #include "jobs/task.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <set>
 
@@ -19,13 +20,27 @@ constexpr std::size_t kCachedForks = 32;
 
 namespace {
 
-// The task's fork, from `cache` or read from its trajectory's file (then
-// the replay's steps are added to `replica_steps`).
+// The fork at `step`: replayed from the latest fork in `cache` before it when
+// no snapshot lies between them (the same bits in fewer steps), else from the
+// file's snapshot.
+ForkPoint fork_for(const TrajectoryFile& file, std::int64_t step, const TaskCache& cache) {
+  auto earlier = cache.forks.upper_bound(step);
+  if (earlier != cache.forks.begin()) {
+    --earlier;
+    const auto snapshots = file.snapshot_steps();
+    const auto next = std::upper_bound(snapshots.begin(), snapshots.end(), earlier->first);
+    if (next != snapshots.end() && *next > step) return fork_after(earlier->second, step);
+  }
+  return fork_at_step(file, step);
+}
+
+// The task's fork, from `cache` or replayed (then the replay's steps are
+// added to `replica_steps`).
 const ForkPoint& task_fork(const SweepJob& job, const Task& task, TaskCache& cache, double& replica_steps) {
   auto cached = cache.forks.find(task.fork_step);
   if (cached == cache.forks.end()) {
     const TrajectoryFile file(job.trajectories.at(static_cast<std::size_t>(task.trajectory)).file);
-    cached = cache.forks.emplace(task.fork_step, fork_at_step(file, task.fork_step)).first;
+    cached = cache.forks.emplace(task.fork_step, fork_for(file, task.fork_step, cache)).first;
     replica_steps += static_cast<double>(cached->second.replayed_steps);
   }
   return cached->second;
@@ -103,6 +118,12 @@ std::vector<TaskResult> run_together(const SweepJob& job, const std::vector<Task
   for (const std::int64_t step : steps) missing += cache.forks.count(step) ? 0 : 1;
   make_room(cache, tasks.front().trajectory, missing);
   std::vector<TaskResult> results(tasks.size());
+  // the forks in step order, so that each can replay from the one before it
+  std::vector<std::size_t> by_step(tasks.size());
+  for (std::size_t t = 0; t < tasks.size(); ++t) by_step[t] = t;
+  std::stable_sort(by_step.begin(), by_step.end(),
+                   [&](std::size_t a, std::size_t b) { return tasks[a].fork_step < tasks[b].fork_step; });
+  for (const std::size_t t : by_step) task_fork(job, tasks[t], cache, results[t].replica_steps);
   std::vector<ForkReplicas> work;
   std::vector<std::set<std::int64_t>> references;
   for (std::size_t t = 0; t < tasks.size(); ++t) {

@@ -26,5 +26,9 @@ struct ForkPoint {
 // key) otherwise.
 ForkPoint fork_at(const TrajectoryFile& file, double t, const std::string& what = "the fork time");
 ForkPoint fork_at_step(const TrajectoryFile& file, std::int64_t step);
+// The fork at `step` (at or after `earlier`'s) replayed from an earlier fork
+// of the same trajectory: the same bits as fork_at_step, in fewer steps when
+// no snapshot lies between them.
+ForkPoint fork_after(const ForkPoint& earlier, std::int64_t step);
 
 }  // namespace slipfork

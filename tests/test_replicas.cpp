@@ -226,6 +226,18 @@ TEST_CASE("a fork by replay equals the master's own state at that step, bit for 
   CHECK(same_bits(from_a.state.VX, series.V_x[123]));
   CHECK(same_bits(from_a.anchor, series.X_a[123]));
   CHECK(same_bits(from_a.sigma, series.sigma[123]));
+
+  // Replayed from an earlier fork (a rank's cached one) instead of from a
+  // snapshot: the master's state again, in the steps between the two forks.
+  const ForkPoint later = fork_after(from_a, 150);
+  CHECK(later.step == 150);
+  CHECK(later.replayed_steps == 27);
+  const std::string later_report = divergence(later.state, b.snapshot(150));
+  INFO(later_report);
+  CHECK(later_report.empty());
+  CHECK(same_bits(later.anchor, series.X_a[150]));
+  CHECK(same_bits(later.sigma, series.sigma[150]));
+  CHECK_THROWS_AS(fork_after(later, 149), std::invalid_argument);
   fs::remove_all(dir);
 }
 

@@ -3,10 +3,12 @@
 // fails fails alone.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <vector>
 
 #include "jobs/job.hpp"
 #include "jobs/task.hpp"
+#include "replica/fork.hpp"
 #include "replica/replica.hpp"
 #include "replica_helpers.hpp"
 #include "sweep_helpers.hpp"
@@ -72,12 +74,24 @@ TEST_CASE("fork tasks run together give each task's rows of run_task alone", "[t
   TaskCache together;
   const std::vector<TaskOutcome> outcomes = run_tasks(job, tasks, together);
   REQUIRE(outcomes.size() == tasks.size());
+  // A fork replays from the unit's fork before it (s - 700, s - 150, s) when
+  // no snapshot lies between them, so its replay is the shorter of the two:
+  // the same replica steps as alone, less what that saved.
+  const TrajectoryFile file(replica_trajectory().path);
+  const std::vector<std::int64_t> before{s - 700, s - 150, -1};  // of each task, -1: none
+  double saved = 0;
   for (std::size_t t = 0; t < tasks.size(); ++t) {
     INFO("task " << t);
     REQUIRE(outcomes[t].result);
     TaskCache alone;
-    check_same_rows(*outcomes[t].result, run_task(job, tasks[t], alone), true);
+    const TaskResult by_itself = run_task(job, tasks[t], alone);
+    check_same_rows(*outcomes[t].result, by_itself, false);
+    const std::int64_t own = fork_at_step(file, tasks[t].fork_step).replayed_steps;
+    const std::int64_t replay = before[t] < 0 ? own : std::min(own, tasks[t].fork_step - before[t]);
+    CHECK(outcomes[t].result->replica_steps == by_itself.replica_steps - static_cast<double>(own - replay));
+    saved += static_cast<double>(own - replay);
   }
+  CHECK(saved > 0);  // the replay from a fork before it was taken
 }
 
 TEST_CASE("a fork task that fails among others run together fails alone, with its own message", "[tasks]") {
