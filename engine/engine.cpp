@@ -149,11 +149,11 @@ SLIPFORK_KERNEL_BODY bool kick_closing_body(Particles& p, double hdt, double g) 
   }
   return unbounded == 0;
 }
-SLIPFORK_KERNEL_BODY bool kick_grains_closing_body(Particles& p, double hdt, double g, bool damped) {
-  return damped ? kick_closing_body<true>(p, hdt, g) : kick_closing_body<false>(p, hdt, g);
+// Damped where the rate g is positive.
+SLIPFORK_KERNEL_BODY bool kick_grains_closing_body(Particles& p, double hdt, double g) {
+  return g > 0 ? kick_closing_body<true>(p, hdt, g) : kick_closing_body<false>(p, hdt, g);
 }
-SLIPFORK_ISA_DISPATCH(bool, kick_grains_closing, (Particles & p, double hdt, double g, bool damped),
-                      (p, hdt, g, damped))
+SLIPFORK_ISA_DISPATCH(bool, kick_grains_closing, (Particles & p, double hdt, double g), (p, hdt, g))
 
 }  // namespace
 
@@ -446,9 +446,8 @@ void Engine::step() {
   times_.contacts += seconds_since(clock);
 
   sum_plate_forces();
-  const bool damped = viscous_damping_ > 0;
-  if (damped) damp_plates();
-  const bool bounded = kick_grains_closing(p_, hdt, damped ? viscous_damping_ : 0.0, damped);
+  if (viscous_damping_ > 0) damp_plates();
+  const bool bounded = kick_grains_closing(p_, hdt, viscous_damping_);
   kick_plates(hdt);
   check_guard(bounded);
   times_.integration += seconds_since(clock);

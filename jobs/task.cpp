@@ -127,7 +127,7 @@ std::vector<TaskResult> run_together(const SweepJob& job, const std::vector<Task
   std::vector<ForkReplicas> work;
   std::vector<std::set<std::int64_t>> references;
   for (std::size_t t = 0; t < tasks.size(); ++t) {
-    const ForkPoint& fork = task_fork(job, tasks[t], cache, results[t].replica_steps);
+    const ForkPoint& fork = cache.forks.at(tasks[t].fork_step);
     work.push_back({&fork, perturbations_of(job, tasks[t])});
     // a reference two tasks at one fork share counts for the first
     std::set<std::int64_t> needed = references_needed(fork, work.back().perturbations, cache.references);
