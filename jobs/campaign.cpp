@@ -78,13 +78,16 @@ bool CampaignScheduler::needs_drive(const Trajectory& t) const {
   return !t.selector.complete() || t.scheduler.deferred() > 0;
 }
 
-std::optional<Work> CampaignScheduler::next() {
+std::optional<Work> CampaignScheduler::next(const std::function<bool(const Task&)>& preferred) {
   for (auto& t : trajectories_)
     if (!t->drive_out && needs_drive(*t)) {
       t->drive_out = true;
       const std::int64_t from = std::max<std::int64_t>(t->step, 0);
       return Work{DriveTask{t->index, t->step, std::min(t->target, (from / t->span + 1) * t->span)}};
     }
+  if (preferred)
+    for (auto& t : trajectories_)
+      if (auto task = t->scheduler.next_preferred(preferred)) return Work{std::move(*task)};
   for (auto& t : trajectories_)
     if (auto task = t->scheduler.next()) return Work{std::move(*task)};
   return std::nullopt;

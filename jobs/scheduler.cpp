@@ -119,6 +119,14 @@ std::optional<Task> Scheduler::next() {
   return task;
 }
 
+std::optional<Task> Scheduler::next_preferred(const std::function<bool(const Task&)>& preferred) {
+  const auto found = std::find_if(queue_.begin(), queue_.end(), preferred);
+  if (found == queue_.end()) return std::nullopt;
+  Task task = std::move(*found);
+  queue_.erase(found);
+  return task;
+}
+
 void Scheduler::completed(const Task& task, const TaskResult& result) {
   record(result.rows, result.relaxations);
   ++tasks_done_;

@@ -43,6 +43,8 @@ class Scheduler {
 
   // The next task to hand out, in the queue's order.
   std::optional<Task> next();
+  // The first queued task that `preferred` accepts; none when it accepts none.
+  std::optional<Task> next_preferred(const std::function<bool(const Task&)>& preferred);
   // A task's result is stored / the task failed with `message`.
   void completed(const Task& task, const TaskResult& result);
   void failed(const Task& task, const std::string& message);

@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <thread>
 #include <variant>
 
@@ -53,9 +54,14 @@ UnitResult run_unit(const SweepJob& job, const Unit& unit, TaskCache& cache) {
   return run_tasks(job, std::get<std::vector<Task>>(unit), cache);
 }
 
-// The most fork tasks a unit takes: with groups of 4 to 7 replicas of one
-// step divisor per fork, three forks fill two batches of 8 lanes nearly.
+// The fork tasks a unit takes: with groups of 4 to 7 replicas of one step
+// divisor per fork, three forks fill two batches of 8 lanes nearly. Tasks of
+// a replica or two (the frequencies pulses.refine adds, one fork task each)
+// fill a batch only over more forks: a unit takes up to eight while it holds
+// fewer replicas than one batch's lanes.
 constexpr std::size_t kForksPerUnit = 3;
+constexpr std::size_t kForksPerSparseUnit = 8;
+constexpr std::size_t kBatchLanes = 8;
 
 // Rank 0: hands the trajectories' drive tasks and their forks' tasks to the
 // workers (and to itself), observes the slips each drive reports, and writes
@@ -63,7 +69,8 @@ constexpr std::size_t kForksPerUnit = 3;
 class Master {
  public:
   Master(const SweepJob& job, std::vector<std::string> computed_by)
-      : job_(job), ranks_(static_cast<int>(computed_by.size())), computed_by_(std::move(computed_by)), lock_(job.results) {
+      : job_(job), ranks_(static_cast<int>(computed_by.size())), computed_by_(std::move(computed_by)), lock_(job.results),
+        ran_(computed_by_.size()) {
     // Refuse a conflicting job before anything is touched.
     std::optional<ResultsContent> stored;
     if (exists(job.results)) {
@@ -100,7 +107,7 @@ class Master {
       if (ranks_ == 1 || !kTaskThread) {
         if (idle()) break;
         if (ranks_ > 1) serve();
-        if (auto unit = next_unit()) run_locally(std::move(*unit));
+        if (auto unit = next_unit(0)) run_locally(std::move(*unit));
         else std::this_thread::sleep_for(std::chrono::milliseconds(1));
       } else {
         if (idle() && !local_) break;
@@ -112,7 +119,7 @@ class Master {
         const bool collected = collect_local();
         bool started = false;
         if (!local_)
-          if (auto unit = next_unit()) {
+          if (auto unit = next_unit(0)) {
             start_local(std::move(*unit));
             started = true;
           }
@@ -143,32 +150,43 @@ class Master {
   // Nothing runs, and nothing is left to hand out.
   bool idle() const { return in_flight_ == 0 && !held_ && campaign_->exhausted(); }
 
-  std::optional<Work> next_work() {
+  // For `rank`: a task at a fork it ran before comes first, as its cache
+  // may hold that fork and its references.
+  std::optional<Work> next_work(int rank) {
     std::optional<Work> work = std::move(held_);
     held_.reset();
-    if (!work) work = campaign_->next();
+    const ForksRun& ran = ran_[rank];
+    if (!work)
+      work = campaign_->next([&ran](const Task& t) { return t.trajectory == ran.trajectory && ran.forks.count(t.fork_step); });
     if (work && std::holds_alternative<Task>(*work) && !first_task_) first_task_ = std::chrono::steady_clock::now();
     return work;
   }
-  // The next unit: a drive, or up to kForksPerUnit fork tasks of one
-  // trajectory, fewer when the queue would leave ranks without work (the
-  // results do not depend on how tasks are grouped).
-  std::optional<Unit> next_unit() {
-    std::optional<Work> work = next_work();
+  // The next unit: a drive, or fork tasks of one trajectory (kForksPerUnit,
+  // more while their replicas are few), fewer when the queue would leave
+  // ranks without work (the results do not depend on how tasks are grouped).
+  std::optional<Unit> next_unit(int rank) {
+    std::optional<Work> work = next_work(rank);
     if (!work) return std::nullopt;
     if (auto* drive = std::get_if<DriveTask>(&*work)) return Unit{*drive};
     std::vector<Task> tasks{std::move(std::get<Task>(*work))};
+    std::size_t replicas = tasks.front().replicas.size();
     const std::size_t share = (campaign_->tasks_queued() + 1) / static_cast<std::size_t>(ranks_);
-    while (tasks.size() < std::min(kForksPerUnit, share)) {
-      std::optional<Work> more = next_work();
+    const auto wanted = [&] { return replicas < kBatchLanes ? kForksPerSparseUnit : kForksPerUnit; };
+    while (tasks.size() < std::min(wanted(), share)) {
+      std::optional<Work> more = next_work(rank);
       if (!more) break;
       auto* task = std::get_if<Task>(&*more);
       if (!task || task->trajectory != tasks.front().trajectory) {
         held_ = std::move(more);
         break;
       }
+      replicas += task->replicas.size();
       tasks.push_back(std::move(*task));
     }
+    // what the rank's cache will hold (it empties when its trajectory changes)
+    ForksRun& ran = ran_[rank];
+    if (ran.trajectory != tasks.front().trajectory) ran = {tasks.front().trajectory, {}};
+    for (const Task& task : tasks) ran.forks.insert(task.fork_step);
     return Unit{std::move(tasks)};
   }
   // Each task's outcome, or the drive's result, recorded.
@@ -293,9 +311,9 @@ class Master {
     }
     flush();
     while (!idle_.empty()) {
-      auto unit = next_unit();
-      if (!unit) break;
       const int worker = idle_.front();
+      auto unit = next_unit(worker);
+      if (!unit) break;
       idle_.pop_front();
       std::deque<Work>& awaited = assigned_[worker];
       if (const auto* drive = std::get_if<DriveTask>(&*unit)) {
@@ -380,6 +398,12 @@ class Master {
   std::deque<int> idle_;
   std::map<int, std::deque<Work>> assigned_;  // per worker: what it was sent and has not answered, in order
   std::optional<Work> held_;  // taken from the campaign but not yet handed out (it did not fit a unit)
+  // per rank: the fork steps of its tasks since its trajectory last changed
+  struct ForksRun {
+    std::int64_t trajectory = -1;
+    std::set<std::int64_t> forks;
+  };
+  std::vector<ForksRun> ran_;
   struct Pending {
     std::vector<std::pair<Task, TaskResult>> tasks;
     std::vector<TaskTiming> timings;

@@ -13,13 +13,6 @@ namespace slipfork {
 
 namespace {
 
-// Forks kept per rank: a few MB each for the full scene.
-constexpr std::size_t kCachedForks = 32;
-
-}  // namespace
-
-namespace {
-
 // The fork at `step`: replayed from the latest fork in `cache` before it when
 // no snapshot lies between them (the same bits in fewer steps), else from the
 // file's snapshot.
@@ -46,10 +39,12 @@ const ForkPoint& task_fork(const SweepJob& job, const Task& task, TaskCache& cac
   return cached->second;
 }
 
-// Empties `cache` when it serves another trajectory, or has no room for
-// `forks` more forks.
+// Empties `cache` when it serves another trajectory; its forks when it has
+// no room for `forks` more, its references when they reach their bound.
 void make_room(TaskCache& cache, std::int64_t trajectory, std::size_t forks) {
-  if (cache.trajectory != trajectory || cache.forks.size() + forks > kCachedForks) cache = TaskCache{trajectory, {}, {}};
+  if (cache.trajectory != trajectory) cache = TaskCache{trajectory, {}, {}};
+  if (cache.forks.size() + forks > kCachedForks) cache.forks.clear();
+  if (cache.references.size() >= kCachedReferences) cache.references = ReferenceCache{};
 }
 
 std::vector<Perturbation> perturbations_of(const SweepJob& job, const Task& task) {

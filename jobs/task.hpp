@@ -39,6 +39,13 @@ struct TaskCache {
   std::map<std::int64_t, ForkPoint> forks;  // by fork step
   ReferenceCache references;
 };
+// Its bounds: a fork of the full scene is a few hundred kB, a reference tens
+// of kB. A job's refinements come back to forks of its grid after hundreds
+// of other forks (every slip's grid first), so a rank keeps that many, and
+// its references longer: with its fork gone, a task there still runs no
+// reference again. Past a bound, all the forks (the references) go.
+constexpr std::size_t kCachedForks = 256;
+constexpr std::size_t kCachedReferences = 1024;
 
 // Every replica of one task, on this rank: reads the fork from its
 // trajectory's file unless `cache` holds it.

@@ -53,6 +53,7 @@ class ReferenceCache {
   const ReplicaEnd* find(const ForkPoint& fork, std::int64_t k, double tau) const;
   void put(const ForkPoint& fork, std::int64_t k, double tau, ReplicaEnd end);
   std::size_t runs() const { return runs_; }  // references actually computed
+  std::size_t size() const { return cache_.size(); }
 
  private:
   std::map<std::tuple<std::int64_t, std::int64_t, double>, ReplicaEnd> cache_;

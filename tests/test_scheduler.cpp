@@ -116,6 +116,32 @@ TEST_CASE("a selected slip queues one task per fork time of the grid with every 
   CHECK_FALSE(s.next());
 }
 
+TEST_CASE("next_preferred takes the first queued task it accepts and leaves the rest in order", "[scheduler]") {
+  const SweepJob job = scheduler_job();
+  Scheduler s(job, kDt);
+  const SlipRecord slip = slip_at(0, 20.0, 0.1);
+  const auto grid = fork_steps(job, slip.t_start, slip.window_start, kDt);
+  REQUIRE(grid.size() > 4);
+  s.select(slip, 1000000);
+  const std::set<std::int64_t> wanted{grid[2], grid[4]};
+  const auto accept = [&](const Task& t) { return wanted.count(t.fork_step) > 0; };
+  const auto first = s.next_preferred(accept);
+  REQUIRE(first);
+  CHECK(first->fork_step == grid[2]);
+  CHECK(first->replicas.size() == replicas_per_fork(job));
+  const auto second = s.next_preferred(accept);
+  REQUIRE(second);
+  CHECK(second->fork_step == grid[4]);
+  CHECK_FALSE(s.next_preferred(accept));  // none left that it accepts: nothing taken
+  CHECK(s.queued() == grid.size() - 2);
+  std::vector<std::int64_t> order;
+  while (auto t = s.next()) order.push_back(t->fork_step);
+  std::vector<std::int64_t> rest;
+  for (const std::int64_t g : grid)
+    if (!wanted.count(g)) rest.push_back(g);
+  CHECK(order == rest);
+}
+
 TEST_CASE("forks past the last snapshot wait for the drive, then join the queue in order", "[scheduler]") {
   const SweepJob job = scheduler_job();
   Scheduler s(job, kDt);

@@ -120,3 +120,45 @@ TEST_CASE("a fork task that fails among others run together fails alone, with it
     check_same_rows(*outcomes[t].result, run_task(job, tasks[t], alone), false);
   }
 }
+
+TEST_CASE("a rank's references outlive its forks: a later task at a dropped fork runs no reference and gives the same rows", "[tasks]") {
+  SweepJob job = tasks_job();
+  job.tau = stick_tau;
+  const std::int64_t s = stick_fork().fork.step;
+  const double dt = TrajectoryFile(replica_trajectory().path).header().config.run.dt;
+  // one P+ train at k = 1 per task, as a refinement adds them
+  auto one_train = [&](std::int64_t fork_step, double omega) {
+    Task task{0, 1, fork_step, {}, false};
+    ReplicaParameters p;
+    p.kind = PulseKind::PressurePlus;
+    p.alpha = 0.02;
+    p.omega = omega;
+    p.tau = job.tau;
+    p.k = step_divisor(omega, dt);
+    task.replicas.push_back(p);
+    return task;
+  };
+  const Task first = one_train(s, 5.0), other = one_train(s - 150, 5.0), again = one_train(s, 6.0);
+  REQUIRE(again.replicas[0].k == first.replicas[0].k);
+  TaskCache cache;
+  run_task(job, first, cache);
+  REQUIRE(cache.references.runs() == 1);
+  // the forks full (copies under steps past every task's, so no replay starts from them)
+  while (cache.forks.size() < kCachedForks)
+    cache.forks.emplace(s + 1000000 + static_cast<std::int64_t>(cache.forks.size()), cache.forks.at(s));
+  run_task(job, other, cache);  // no room for its fork: the forks go, the references stay
+  CHECK(cache.forks.count(s) == 0);
+  REQUIRE(cache.references.runs() == 2);
+  const TaskResult got = run_task(job, again, cache);
+  CHECK(cache.references.runs() == 2);
+  TaskCache fresh;
+  const TaskResult alone = run_task(job, again, fresh);
+  check_same_rows(got, alone, false);
+  // Alone it ran the reference too (tau / dt steps at k), and replayed its
+  // fork from the snapshot, where the cache replays it from `other`'s fork
+  // when no snapshot lies between them (the shorter of the two).
+  const std::int64_t own = fork_at_step(TrajectoryFile(replica_trajectory().path), s).replayed_steps;
+  const std::int64_t replay = std::min(own, s - other.fork_step);
+  CHECK(got.replica_steps ==
+        alone.replica_steps - job.tau / dt * static_cast<double>(again.replicas[0].k) - static_cast<double>(own - replay));
+}
