@@ -3,7 +3,8 @@
 #   bash bench/run_roofline.sh [BUILD_DIR]      (default: build; needs gcc, perf, llvm-mca: Debian
 #                                                linux-perf and llvm)
 # 1. the clock (bench/roofline/clock.c: a chain of dependent adds, one per cycle) and the
-#    throughput and latency of 512-bit multiply, add, divide, square root and gather
+#    throughput and latency of 512-bit multiply, add, divide, square root and gather, and the
+#    throughput of multiplies and adds side by side
 #    (bench/roofline/ports.c);
 # 2. the driven step (bench_engine, scene `paper`) under `perf record -e cpu-clock` (this
 #    machine exposes no hardware counters): its rate, the contacts per step, and the hot

@@ -27,6 +27,24 @@ static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
 #define DIV(x) _mm512_div_pd(b, x)
 #define SQRT(x) _mm512_sqrt_pd(x)
 CHAINS(mul, MUL) CHAINS(add, ADD) CHAINS(div, DIV) CHAINS(sqrt, SQRT)
+// 8 multiply chains beside 8 add chains (more than their latencies need): 0.25 cycles an
+// operation where the two issue on pipes of their own (4 a cycle in all), 0.5 where they share two
+static double thr_mixed(void) {
+  __m512d a0 = _mm512_set1_pd(1.0), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
+  __m512d m0 = a0, m1 = a0, m2 = a0, m3 = a0, m4 = a0, m5 = a0, m6 = a0, m7 = a0;
+  const __m512d b = _mm512_set1_pd(1.0000001);
+  double t = now();
+  for (long i = 0; i < N; ++i) {
+    a0 = ADD(a0); a1 = ADD(a1); a2 = ADD(a2); a3 = ADD(a3); a4 = ADD(a4); a5 = ADD(a5); a6 = ADD(a6); a7 = ADD(a7);
+    m0 = MUL(m0); m1 = MUL(m1); m2 = MUL(m2); m3 = MUL(m3); m4 = MUL(m4); m5 = MUL(m5); m6 = MUL(m6); m7 = MUL(m7);
+    KEEP(a0); KEEP(a1); KEEP(a2); KEEP(a3); KEEP(a4); KEEP(a5); KEEP(a6); KEEP(a7);
+    KEEP(m0); KEEP(m1); KEEP(m2); KEEP(m3); KEEP(m4); KEEP(m5); KEEP(m6); KEEP(m7);
+  }
+  t = now() - t;
+  __m512d s = _mm512_add_pd(_mm512_add_pd(a0, m7), a7);
+  if (_mm512_reduce_add_pd(s) == 42) puts("");
+  return t / (N * 16.0);
+}
 static double table[4096];
 // 8 doubles gathered by 32-bit indices, the indices a function of the last result (a chain), or not
 #define GATHER(x) ({ __asm__ volatile("" : "+v"(idx)); _mm512_add_pd(x, _mm512_i32gather_pd(idx, table, 8)); })
@@ -39,6 +57,7 @@ int main(int argc, char** argv) {
   printf("vaddpd_zmm %.2f %.2f\n", thr_add() * c, lat_add() * c);
   printf("vdivpd_zmm %.2f %.2f\n", thr_div() * c, lat_div() * c);
   printf("vsqrtpd_zmm %.2f %.2f\n", thr_sqrt() * c, lat_sqrt() * c);
+  printf("vmulpd+vaddpd_zmm_side_by_side %.2f\n", thr_mixed() * c);
   for (int k = 0; k < 4096; ++k) table[k] = 1e-9 * k;
   idx = _mm256_setr_epi32(3, 517, 1030, 1544, 2061, 2570, 3089, 3600);
   printf("vgatherdpd_zmm+vaddpd %.2f %.2f\n", thr_gather() * c, lat_gather() * c);
