@@ -2,6 +2,7 @@
 #pragma once
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -178,6 +179,15 @@ void for_each_field(State& s, Arrays&& arrays, TopPlateScalars&& top_plate, Bott
     SLIPFORK_BOTTOM_PLATE_BUILD(SLIPFORK_VISIT_BOTTOM)
 #undef SLIPFORK_VISIT_BOTTOM
   }
+}
+
+// The bytes of a state's arrays: nearly all of what a copy of it holds.
+inline std::size_t array_bytes(const DynamicState& s) {
+  std::size_t bytes = 0;
+  for_each_field(
+      s, [&bytes](const char*, const auto& values) { bytes += values.size() * sizeof(values[0]); },
+      [](const char*, double) {}, [](const char*, double) {});
+  return bytes;
 }
 
 }  // namespace slipfork

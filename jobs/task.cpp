@@ -42,9 +42,16 @@ const ForkPoint& task_fork(const SweepJob& job, const Task& task, TaskCache& cac
 // Empties `cache` when it serves another trajectory; its forks when it has
 // no room for `forks` more, its references when they reach their bound.
 void make_room(TaskCache& cache, std::int64_t trajectory, std::size_t forks) {
-  if (cache.trajectory != trajectory) cache = TaskCache{trajectory, {}, {}};
-  if (cache.forks.size() + forks > kCachedForks) cache.forks.clear();
-  if (cache.references.size() >= kCachedReferences) cache.references = ReferenceCache{};
+  if (cache.trajectory != trajectory) {
+    cache.trajectory = trajectory;
+    cache.forks.clear();
+    cache.references = ReferenceCache{};
+  }
+  // the forks of one trajectory are of one size, near enough: the first one's
+  const std::size_t each = cache.forks.empty() ? 0 : array_bytes(cache.forks.begin()->second.state);
+  const std::size_t count = cache.forks.size() + forks;
+  if (count > cache.max_forks || count * each > cache.max_fork_bytes) cache.forks.clear();
+  if (cache.references.size() >= cache.max_references) cache.references = ReferenceCache{};
 }
 
 std::vector<Perturbation> perturbations_of(const SweepJob& job, const Task& task) {

@@ -34,18 +34,19 @@ struct TaskResult {
 // reference replicas, so a later task at the same fork (a refinement's)
 // replays nothing and shares the reference. Bounded; a miss recomputes the
 // same bits, so what it holds changes no result.
+//
+// Its bounds: a fork of the full scene is a few hundred kB, a reference tens
+// of kB. A job's refinements come back to forks of its grid after hundreds
+// of other forks (every slip's grid first), so a rank keeps that many (fewer
+// of a larger scene: max_fork_bytes of them), and its references longer:
+// with its fork gone, a task there still runs no reference again. Past a
+// bound, all the forks (the references) go.
 struct TaskCache {
   std::int64_t trajectory = -1;             // whose forks these are
   std::map<std::int64_t, ForkPoint> forks;  // by fork step
   ReferenceCache references;
+  std::size_t max_forks = 256, max_fork_bytes = std::size_t{256} << 20, max_references = 1024;
 };
-// Its bounds: a fork of the full scene is a few hundred kB, a reference tens
-// of kB. A job's refinements come back to forks of its grid after hundreds
-// of other forks (every slip's grid first), so a rank keeps that many, and
-// its references longer: with its fork gone, a task there still runs no
-// reference again. Past a bound, all the forks (the references) go.
-constexpr std::size_t kCachedForks = 256;
-constexpr std::size_t kCachedReferences = 1024;
 
 // Every replica of one task, on this rank: reads the fork from its
 // trajectory's file unless `cache` holds it.

@@ -143,22 +143,21 @@ TEST_CASE("a rank's references outlive its forks: a later task at a dropped fork
   TaskCache cache;
   run_task(job, first, cache);
   REQUIRE(cache.references.runs() == 1);
-  // the forks full (copies under steps past every task's, so no replay starts from them)
-  while (cache.forks.size() < kCachedForks)
-    cache.forks.emplace(s + 1000000 + static_cast<std::int64_t>(cache.forks.size()), cache.forks.at(s));
+  REQUIRE(cache.forks.size() == 1);
+  // room for one fork only, by either bound
+  SECTION("by their count") { cache.max_forks = 1; }
+  SECTION("by their bytes") { cache.max_fork_bytes = array_bytes(cache.forks.at(s).state) * 3 / 2; }
   run_task(job, other, cache);  // no room for its fork: the forks go, the references stay
   CHECK(cache.forks.count(s) == 0);
+  CHECK(cache.forks.size() == 1);
   REQUIRE(cache.references.runs() == 2);
   const TaskResult got = run_task(job, again, cache);
   CHECK(cache.references.runs() == 2);
   TaskCache fresh;
   const TaskResult alone = run_task(job, again, fresh);
   check_same_rows(got, alone, false);
-  // Alone it ran the reference too (tau / dt steps at k), and replayed its
-  // fork from the snapshot, where the cache replays it from `other`'s fork
-  // when no snapshot lies between them (the shorter of the two).
-  const std::int64_t own = fork_at_step(TrajectoryFile(replica_trajectory().path), s).replayed_steps;
-  const std::int64_t replay = std::min(own, s - other.fork_step);
-  CHECK(got.replica_steps ==
-        alone.replica_steps - job.tau / dt * static_cast<double>(again.replicas[0].k) - static_cast<double>(own - replay));
+  // Alone it ran the reference too (tau / dt steps at k); both replayed the
+  // fork from its snapshot (the cache, with room for one fork, dropped
+  // `other`'s to take it).
+  CHECK(got.replica_steps == alone.replica_steps - job.tau / dt * static_cast<double>(again.replicas[0].k));
 }
