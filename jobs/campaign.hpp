@@ -49,7 +49,8 @@ class CampaignScheduler {
   // Drives first (the forks wait for them), one at a time per trajectory,
   // each from where its file ends to the next multiple of its span; then
   // forks, by trajectory: the first that `preferred` accepts when it is
-  // given and accepts one, else the first in the queues' order.
+  // given and accepts one (Scheduler::next_preferred), else the first in the
+  // queues' order.
   std::optional<Work> next(const std::function<bool(const Task&)>& preferred = {});
   // A drive task ended with these rows: its slips are selected and their
   // forks queued.

@@ -120,8 +120,9 @@ std::optional<Task> Scheduler::next() {
 }
 
 std::optional<Task> Scheduler::next_preferred(const std::function<bool(const Task&)>& preferred) {
-  const auto found = std::find_if(queue_.begin(), queue_.end(), preferred);
-  if (found == queue_.end()) return std::nullopt;
+  const auto end = queue_.begin() + static_cast<std::ptrdiff_t>(std::min(queue_.size(), kPreferredWindow));
+  const auto found = std::find_if(queue_.begin(), end, preferred);
+  if (found == end) return std::nullopt;
   Task task = std::move(*found);
   queue_.erase(found);
   return task;

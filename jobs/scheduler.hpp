@@ -43,7 +43,11 @@ class Scheduler {
 
   // The next task to hand out, in the queue's order.
   std::optional<Task> next();
-  // The first queued task that `preferred` accepts; none when it accepts none.
+  // The first of the first kPreferredWindow queued tasks that `preferred`
+  // accepts; none when it accepts none of them. Tasks at forks run before
+  // are those the refinements add, at the queue's front (add_replica), so
+  // handing out a task costs no pass over a long queue.
+  static constexpr std::size_t kPreferredWindow = 512;
   std::optional<Task> next_preferred(const std::function<bool(const Task&)>& preferred);
   // A task's result is stored / the task failed with `message`.
   void completed(const Task& task, const TaskResult& result);

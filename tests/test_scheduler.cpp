@@ -142,6 +142,27 @@ TEST_CASE("next_preferred takes the first queued task it accepts and leaves the 
   CHECK(order == rest);
 }
 
+TEST_CASE("next_preferred looks only at the queue's first kPreferredWindow tasks, where refinements put theirs", "[scheduler]") {
+  const SweepJob job = scheduler_job();
+  // slips of one time and size: each queues the same forks as tasks of its own
+  REQUIRE_FALSE(fork_steps(job, 20.0, 16.0, kDt).empty());
+  const auto filled = [&] {
+    Scheduler s(job, kDt);
+    for (std::int64_t i = 0; s.queued() <= Scheduler::kPreferredWindow; ++i) s.select(slip_at(i, 20.0, 0.1), 1000000);
+    return s;
+  };
+  Scheduler drained = filled();
+  std::vector<Task> queued;
+  while (auto t = drained.next()) queued.push_back(*t);
+  const auto at = [](const Task& task) { return [task](const Task& t) { return t.slip == task.slip && t.fork_step == task.fork_step; }; };
+  Scheduler s = filled();
+  CHECK_FALSE(s.next_preferred(at(queued.back())));  // past the window
+  const auto inside = s.next_preferred(at(queued[Scheduler::kPreferredWindow - 1]));
+  REQUIRE(inside);
+  CHECK(inside->slip == queued[Scheduler::kPreferredWindow - 1].slip);
+  CHECK(inside->fork_step == queued[Scheduler::kPreferredWindow - 1].fork_step);
+}
+
 TEST_CASE("forks past the last snapshot wait for the drive, then join the queue in order", "[scheduler]") {
   const SweepJob job = scheduler_job();
   Scheduler s(job, kDt);
