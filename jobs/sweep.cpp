@@ -61,7 +61,6 @@ UnitResult run_unit(const SweepJob& job, const Unit& unit, TaskCache& cache) {
 // fewer replicas than one batch's lanes.
 constexpr std::size_t kForksPerUnit = 3;
 constexpr std::size_t kForksPerSparseUnit = 8;
-constexpr std::size_t kBatchLanes = 8;
 
 // Rank 0: hands the trajectories' drive tasks and their forks' tasks to the
 // workers (and to itself), observes the slips each drive reports, and writes

@@ -80,7 +80,7 @@ int batch_size(std::size_t pending) {
   // lanes; from 4 lanes on a padded batch of 8 costs less than its lanes
   // alone (1.4 to 1.55 times their rate; 3 lanes: 1.1 to 1.2). Measured on
   // the AMD EPYC with bench/run_bench_replicas.sh, its batch_width lines.
-  return pending >= 4 ? static_cast<int>(std::min<std::size_t>(pending, 8)) : 0;
+  return pending >= 4 ? static_cast<int>(std::min(pending, kBatchLanes)) : 0;
 }
 
 namespace {

@@ -89,8 +89,9 @@ struct ForkReplicas {
 };
 std::vector<std::vector<Response>> respond_all(const std::vector<ForkReplicas>& forks, ReferenceCache& cache,
                                                ReplicaMode mode = ReplicaMode::Batched);
-// How many of `pending` replicas of one k the next batch takes: 8 at most,
-// none (run them alone) below 4.
+// How many of `pending` replicas of one k the next batch takes:
+// kBatchLanes at most, none (run them alone) below 4.
+inline constexpr std::size_t kBatchLanes = 8;
 int batch_size(std::size_t pending);
 
 // A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
