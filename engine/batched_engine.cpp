@@ -18,7 +18,7 @@ namespace {
 // How many pairs ahead the kernel prefetches a partner's lines; refresh_near
 // pads the partners by as many.
 constexpr int kLookAhead = 4;
-constexpr std::size_t kRowScratch = 5 * 8;  // dx, dy, dz, r, 1/r of eight lanes
+constexpr std::size_t kRowScratch = 9 * 8;  // dx, dy, dz, 1/r, vtr, ccel, fn of eight lanes
 
 // Everything the force kernel reads and writes, as plain pointers.
 struct ForceArgs {
@@ -298,17 +298,19 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
       const std::size_t pi = static_cast<std::size_t>(i) * S + half;
       const __m512d xi = _mm512_load_pd(at(pi, kX)), yi = _mm512_load_pd(at(pi, kY)), zi = _mm512_load_pd(at(pi, kZ));
       __m512d afx = zero, afy = zero, afz = zero, atx = zero, aty = zero, atz = zero;
-      // Two passes over the row: first every pair's geometry, with the
-      // square roots and divisions of all its touching pairs issued back to
-      // back (their latency overlaps), then the law of the touching ones.
+      // Two passes over the row: first, for every touching pair, the half of
+      // the law that reads no spring (contact_motion8: the square root and
+      // division of the distance, the relative velocity, the normal force),
+      // pairs independent of each other, so their chains overlap; then the
+      // springs, forces and sums (contact_springs8), in row order.
       const int row0 = a.row_start[i], row_end = a.row_start[i + 1];
       for (int k = row0; k < row_end; ++k) {
         const std::size_t pj = static_cast<std::size_t>(a.partner[k]) * S + half;
         double* const spring = a.pairs + static_cast<std::size_t>(k) * P + half;
         const double* const shared = a.pairs + static_cast<std::size_t>(k) * P + 3 * L;
-        {  // the position of the partner a few pairs ahead: its block is rarely cached
+        {  // the position and velocities of the partner a few pairs ahead: its block is rarely cached
           const std::size_t ahead = static_cast<std::size_t>(a.partner[k + kLookAhead]) * S + half;
-          for (const int f : {kX, kY, kZ}) _mm_prefetch(reinterpret_cast<const char*>(at(ahead, f)), _MM_HINT_T0);
+          for (const int f : {kX, kY, kZ, kVx, kVy, kVz, kWx, kWy, kWz}) _mm_prefetch(reinterpret_cast<const char*>(at(ahead, f)), _MM_HINT_T0);
         }
         const __m512d dx = lane_image(_mm512_sub_pd(xi, _mm512_load_pd(at(pj, kX))), lx, hlx, nhlx);
         const __m512d dy = lane_image(_mm512_sub_pd(yi, _mm512_load_pd(at(pj, kY))), ly, hly, nhly);
@@ -323,16 +325,24 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
           continue;
         }
         overlap |= _mm512_mask_cmp_pd_mask(touch, rsq, _mm512_set1_pd(shared[kGuardSq]), _CMP_LT_OQ);
-        // the velocities the second pass reads of a touching partner (with
-        // the positions' look-ahead: +6%; its forces too: no gain)
-        for (const int f : {kVx, kVy, kVz, kWx, kWy, kWz})
-          _mm_prefetch(reinterpret_cast<const char*>(at(pj, f)), _MM_HINT_T0);
         const avx512::Distance d = avx512::distance(rsq);
+        const avx512::PairConstants pair{_mm512_set1_pd(shared[kRadsum]), _mm512_set1_pd(shared[kMeffGn]),
+                                         _mm512_set1_pd(shared[kDampT]), _mm512_set1_pd(shared[kSpringRatio])};
+        const avx512::Motion8 m = avx512::contact_motion8(
+            constants, dx, dy, dz, d, radi, _mm512_set1_pd(a.radius[a.partner[k]]), zero,
+            difference(at(pi, kVx), at(pj, kVx)), difference(at(pi, kVy), at(pj, kVy)),
+            difference(at(pi, kVz), at(pj, kVz)), _mm512_load_pd(at(pi, kWx)), _mm512_load_pd(at(pi, kWy)),
+            _mm512_load_pd(at(pi, kWz)), _mm512_load_pd(at(pj, kWx)), _mm512_load_pd(at(pj, kWy)),
+            _mm512_load_pd(at(pj, kWz)), &pair);
         _mm512_store_pd(g, dx);
         _mm512_store_pd(g + 8, dy);
         _mm512_store_pd(g + 16, dz);
-        _mm512_store_pd(g + 24, d.r);
-        _mm512_store_pd(g + 32, d.rinv);
+        _mm512_store_pd(g + 24, d.rinv);
+        _mm512_store_pd(g + 32, m.vtr1);
+        _mm512_store_pd(g + 40, m.vtr2);
+        _mm512_store_pd(g + 48, m.vtr3);
+        _mm512_store_pd(g + 56, m.ccel);
+        _mm512_store_pd(g + 64, m.fn);
       }
       for (int k = row0; k < row_end; ++k) {
         const __mmask8 touch = a.row_touch[k - row0];
@@ -346,12 +356,11 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
         const __m512d radj = _mm512_set1_pd(a.radius[j]);
         const avx512::PairConstants pair{_mm512_set1_pd(shared[kRadsum]), _mm512_set1_pd(shared[kMeffGn]),
                                          _mm512_set1_pd(shared[kDampT]), _mm512_set1_pd(shared[kSpringRatio])};
-        const avx512::Law8 c = avx512::contact_law8(
-            constants, _mm512_load_pd(g), _mm512_load_pd(g + 8), _mm512_load_pd(g + 16),
-            {_mm512_load_pd(g + 24), _mm512_load_pd(g + 32)}, radi, radj, _mm512_set1_pd(shared[kMeff]), difference(at(pi, kVx), at(pj, kVx)),
-            difference(at(pi, kVy), at(pj, kVy)), difference(at(pi, kVz), at(pj, kVz)), _mm512_load_pd(at(pi, kWx)), _mm512_load_pd(at(pi, kWy)),
-            _mm512_load_pd(at(pi, kWz)), _mm512_load_pd(at(pj, kWx)), _mm512_load_pd(at(pj, kWy)),
-            _mm512_load_pd(at(pj, kWz)), s0, s1, s2, &pair);
+        const avx512::Motion8 m{_mm512_load_pd(g + 32), _mm512_load_pd(g + 40), _mm512_load_pd(g + 48),
+                                _mm512_load_pd(g + 56), _mm512_load_pd(g + 64)};
+        const avx512::Law8 c = avx512::contact_springs8(constants, _mm512_load_pd(g), _mm512_load_pd(g + 8),
+                                                        _mm512_load_pd(g + 16), _mm512_load_pd(g + 24), m, zero, s0,
+                                                        s1, s2, &pair);
         _mm512_store_pd(spring, _mm512_maskz_mov_pd(touch, s0));
         _mm512_store_pd(spring + L, _mm512_maskz_mov_pd(touch, s1));
         _mm512_store_pd(spring + 2 * L, _mm512_maskz_mov_pd(touch, s2));

@@ -44,15 +44,18 @@ struct PairConstants {
   __m512d radsum, meff_gn, damp_t, spring_ratio;
 };
 
-// del = x_i - x_j and the distance() of its square, vr = v_i - v_j; shear
-// (in/out) the springs. pair: the pair's constants where the caller has
-// them, else computed here.
-SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, Distance d,
-                                  __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2, __m512d vr3,
-                                  __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2, __m512d wj3,
-                                  __m512d& shear0, __m512d& shear1, __m512d& shear2,
-                                  const PairConstants* pair = nullptr) {
-  const __m512d kn = k.kn, kt = k.kt, gn = k.gn, gt = k.gt, mu = k.mu, vdt = k.vdt, zero = k.zero, sign = k.sign;
+// The law's first half, what does not read the springs: the tangential
+// relative velocity vtr at the contact, the normal force over r (ccel) and
+// the Coulomb bound fn = mu |ccel r|. radi, radj and meff are read only
+// without pair.
+struct Motion8 {
+  __m512d vtr1, vtr2, vtr3, ccel, fn;
+};
+SLIPFORK_AVX512 Motion8 contact_motion8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, Distance d,
+                                        __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2,
+                                        __m512d vr3, __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2,
+                                        __m512d wj3, const PairConstants* pair) {
+  const __m512d kn = k.kn, gn = k.gn, mu = k.mu;
   const __m512d r = d.r, rinv = d.rinv;
   const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
   const __m512d radsum = pair ? pair->radsum : _mm512_add_pd(radi, radj);
@@ -71,11 +74,23 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   const __m512d wr3 = _mm512_mul_pd(_mm512_add_pd(_mm512_mul_pd(radi, wi3), _mm512_mul_pd(radj, wj3)), rinv);
 
   const __m512d damp = _mm512_mul_pd(_mm512_mul_pd(pair ? pair->meff_gn : _mm512_mul_pd(meff, gn), vnnr), rsqinv);
-  const __m512d ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, _mm512_sub_pd(radsum, r)), rinv), damp);
+  Motion8 m;
+  m.ccel = _mm512_sub_pd(_mm512_mul_pd(_mm512_mul_pd(kn, _mm512_sub_pd(radsum, r)), rinv), damp);
+  m.vtr1 = _mm512_sub_pd(vt1, _mm512_sub_pd(_mm512_mul_pd(delz, wr2), _mm512_mul_pd(dely, wr3)));
+  m.vtr2 = _mm512_sub_pd(vt2, _mm512_sub_pd(_mm512_mul_pd(delx, wr3), _mm512_mul_pd(delz, wr1)));
+  m.vtr3 = _mm512_sub_pd(vt3, _mm512_sub_pd(_mm512_mul_pd(dely, wr1), _mm512_mul_pd(delx, wr2)));
+  m.fn = _mm512_mul_pd(mu, _mm512_abs_pd(_mm512_mul_pd(m.ccel, r)));
+  return m;
+}
 
-  const __m512d vtr1 = _mm512_sub_pd(vt1, _mm512_sub_pd(_mm512_mul_pd(delz, wr2), _mm512_mul_pd(dely, wr3)));
-  const __m512d vtr2 = _mm512_sub_pd(vt2, _mm512_sub_pd(_mm512_mul_pd(delx, wr3), _mm512_mul_pd(delz, wr1)));
-  const __m512d vtr3 = _mm512_sub_pd(vt3, _mm512_sub_pd(_mm512_mul_pd(dely, wr1), _mm512_mul_pd(delx, wr2)));
+// The law's second half: the springs (shear, in/out) advanced by vtr and
+// capped, and the forces. rinv: 1 / r; meff is read only without pair.
+SLIPFORK_AVX512 Law8 contact_springs8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, __m512d rinv,
+                                      const Motion8& m, __m512d meff, __m512d& shear0, __m512d& shear1,
+                                      __m512d& shear2, const PairConstants* pair) {
+  const __m512d kt = k.kt, gt = k.gt, vdt = k.vdt, zero = k.zero, sign = k.sign;
+  const __m512d rsqinv = _mm512_mul_pd(rinv, rinv);
+  const __m512d vtr1 = m.vtr1, vtr2 = m.vtr2, vtr3 = m.vtr3, ccel = m.ccel, fn = m.fn;
 
   shear0 = _mm512_add_pd(shear0, _mm512_mul_pd(vtr1, vdt));
   shear1 = _mm512_add_pd(shear1, _mm512_mul_pd(vtr2, vdt));
@@ -96,7 +111,6 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   __m512d fs3 = _mm512_xor_pd(_mm512_add_pd(_mm512_mul_pd(kt, shear2), _mm512_mul_pd(damp_t, vtr3)), sign);
   const __m512d fs_sq =
       _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(fs1, fs1), _mm512_mul_pd(fs2, fs2)), _mm512_mul_pd(fs3, fs3));
-  const __m512d fn = _mm512_mul_pd(mu, _mm512_abs_pd(_mm512_mul_pd(ccel, r)));
   const __mmask8 capped = _mm512_cmp_pd_mask(fs_sq, _mm512_mul_pd(fn, fn), _CMP_GT_OQ);
   const __mmask8 has_spring = _mm512_cmp_pd_mask(shrmag2, zero, _CMP_NEQ_UQ);
   if (capped) {  // only capped lanes read what follows: skipping it changes no bit
@@ -117,13 +131,27 @@ SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d d
   }
 
   Law8 out;
-  out.radsum = radsum;
   out.fx = _mm512_add_pd(_mm512_mul_pd(delx, ccel), fs1);
   out.fy = _mm512_add_pd(_mm512_mul_pd(dely, ccel), fs2);
   out.fz = _mm512_add_pd(_mm512_mul_pd(delz, ccel), fs3);
   out.tx = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(dely, fs3), _mm512_mul_pd(delz, fs2)));
   out.ty = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delz, fs1), _mm512_mul_pd(delx, fs3)));
   out.tz = _mm512_mul_pd(rinv, _mm512_sub_pd(_mm512_mul_pd(delx, fs2), _mm512_mul_pd(dely, fs1)));
+  return out;
+}
+
+// del = x_i - x_j and the distance() of its square, vr = v_i - v_j; shear
+// (in/out) the springs. pair: the pair's constants where the caller has
+// them, else computed here.
+SLIPFORK_AVX512 Law8 contact_law8(const LawConstants& k, __m512d delx, __m512d dely, __m512d delz, Distance d,
+                                  __m512d radi, __m512d radj, __m512d meff, __m512d vr1, __m512d vr2, __m512d vr3,
+                                  __m512d wi1, __m512d wi2, __m512d wi3, __m512d wj1, __m512d wj2, __m512d wj3,
+                                  __m512d& shear0, __m512d& shear1, __m512d& shear2,
+                                  const PairConstants* pair = nullptr) {
+  const Motion8 m =
+      contact_motion8(k, delx, dely, delz, d, radi, radj, meff, vr1, vr2, vr3, wi1, wi2, wi3, wj1, wj2, wj3, pair);
+  Law8 out = contact_springs8(k, delx, dely, delz, d.rinv, m, meff, shear0, shear1, shear2, pair);
+  out.radsum = pair ? pair->radsum : _mm512_add_pd(radi, radj);
   return out;
 }
 
