@@ -46,8 +46,7 @@ struct PairConstants {
 
 // The law's first half, what does not read the springs: the tangential
 // relative velocity vtr at the contact, the normal force over r (ccel) and
-// the Coulomb bound fn = mu |ccel r|. radi, radj and meff are read only
-// without pair.
+// the Coulomb bound fn = mu |ccel r|. meff is read only without pair.
 struct Motion8 {
   __m512d vtr1, vtr2, vtr3, ccel, fn;
 };
