@@ -10,8 +10,8 @@
 #    machine exposes no hardware counters): its rate, the contacts per step, and the hot
 #    loop of the AVX-512 contact law (bench/roofline/hot_loop.py): its instruction mix per
 #    block of 8 contacts, then llvm-mca's estimate of the block;
-# 3. the same for the 8-lane batched kernel (bench_replicas --batched-only), whose profile
-#    also holds the solo runs it is compared with.
+# 3. the same for the two passes of the 8-lane batched kernel (bench_replicas --batched-only),
+#    whose profile also holds the solo runs it is compared with.
 # LLVM 14 has no Zen 4 or Zen 5 model: llvm-mca runs the Ice Lake server model, the nearest
 # with AVX-512; its cycles are a second opinion on what bounds the block, not this core's.
 set -euo pipefail
@@ -40,9 +40,12 @@ llvm-mca -mcpu=icelake-server -iterations=100 -bottleneck-analysis "$work/driven
 (cd "$work" && perf record -q -e cpu-clock -F 2000 -o batched.data "$OLDPWD/$build/bench_replicas" --batched-only \
   --batch-lanes 8 --batch-widths 8 --batch-forks 1 --repeat 1 --t0 50 > batched.txt 2> /dev/null)
 grep -E "^batch_width 8|^batched_equals_solo" "$work/batched.txt"
-/usr/bin/python3 bench/roofline/hot_loop.py "$work/batched.data" "slipfork::(anonymous namespace)::lane_forces_avx512<8>" "$work/batched.s"
-for it in 1 100; do
-  echo "llvm-mca_batched_pair iterations $it: $(llvm-mca -mcpu=icelake-server -iterations=$it "$work/batched.s" 2> /dev/null | awk '/Total Cycles/ {print $3}') cycles"
+# its two passes over a row's pairs, the hotter first
+/usr/bin/python3 bench/roofline/hot_loop.py "$work/batched.data" "slipfork::(anonymous namespace)::lane_forces_avx512<8>" "$work/batched.s" 2
+for pass in "$work/batched.s" "$work/batched.2.s"; do
+  for it in 1 100; do
+    echo "llvm-mca_batched_pass $(basename "$pass") iterations $it: $(llvm-mca -mcpu=icelake-server -iterations=$it "$pass" 2> /dev/null | awk '/Total Cycles/ {print $3}') cycles"
+  done
+  llvm-mca -mcpu=icelake-server -iterations=100 -bottleneck-analysis "$pass" 2> /dev/null | grep -E "Resource Pressure  |Register Dependencies"
 done
-llvm-mca -mcpu=icelake-server -iterations=100 -bottleneck-analysis "$work/batched.s" 2> /dev/null | grep -E "Resource Pressure  |Register Dependencies"
 echo "reproduce: bash bench/run_roofline.sh $build"
