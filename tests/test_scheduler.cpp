@@ -93,13 +93,18 @@ std::set<std::tuple<std::int64_t, double, int>> run_all(Scheduler s, double t_s,
   return seen;
 }
 
+// The scheduler of the default job, a slip at t = 20 and its fork grid,
+// which several tests start from.
+struct OneSlip {
+  const SweepJob job = scheduler_job();
+  Scheduler s{job, kDt};
+  const SlipRecord slip = slip_at(0, 20.0, 0.1);
+  const std::vector<std::int64_t> grid = fork_steps(job, slip.t_start, slip.window_start, kDt);
+};
+
 }  // namespace
 
-TEST_CASE("a selected slip queues one task per fork time of the grid with every replica", "[scheduler]") {
-  const SweepJob job = scheduler_job();
-  Scheduler s(job, kDt);
-  const SlipRecord slip = slip_at(0, 20.0, 0.1);
-  const auto grid = fork_steps(job, slip.t_start, slip.window_start, kDt);
+TEST_CASE_METHOD(OneSlip, "a selected slip queues one task per fork time of the grid with every replica", "[scheduler]") {
   REQUIRE(grid.size() > 3);
   CHECK(s.select(slip, 1000000) == grid.size());
   CHECK(s.tasks_total() == grid.size());
@@ -116,11 +121,7 @@ TEST_CASE("a selected slip queues one task per fork time of the grid with every 
   CHECK_FALSE(s.next());
 }
 
-TEST_CASE("next_preferred takes the first queued task it accepts and leaves the rest in order", "[scheduler]") {
-  const SweepJob job = scheduler_job();
-  Scheduler s(job, kDt);
-  const SlipRecord slip = slip_at(0, 20.0, 0.1);
-  const auto grid = fork_steps(job, slip.t_start, slip.window_start, kDt);
+TEST_CASE_METHOD(OneSlip, "next_preferred takes the first queued task it accepts and leaves the rest in order", "[scheduler]") {
   REQUIRE(grid.size() > 4);
   s.select(slip, 1000000);
   const std::set<std::int64_t> wanted{grid[2], grid[4]};
@@ -163,11 +164,7 @@ TEST_CASE("next_preferred looks only at the queue's first kPreferredWindow tasks
   CHECK(inside->fork_step == queued[Scheduler::kPreferredWindow - 1].fork_step);
 }
 
-TEST_CASE("forks past the last snapshot wait for the drive, then join the queue in order", "[scheduler]") {
-  const SweepJob job = scheduler_job();
-  Scheduler s(job, kDt);
-  const SlipRecord slip = slip_at(0, 20.0, 0.1);
-  const auto grid = fork_steps(job, slip.t_start, slip.window_start, kDt);
+TEST_CASE_METHOD(OneSlip, "forks past the last snapshot wait for the drive, then join the queue in order", "[scheduler]") {
   const std::int64_t on_disk = grid[grid.size() / 2];
   const std::size_t ready = static_cast<std::size_t>(std::count_if(grid.begin(), grid.end(), [&](auto g) { return g <= on_disk; }));
   CHECK(s.select(slip, on_disk) == ready);
