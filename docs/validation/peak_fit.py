@@ -7,7 +7,8 @@ usage: peak_fit.py [--half H] RESULTS.h5 [RESULTS.h5 ...]
 
 The results files must be sweeps of one trajectory and one pulse (kind, shape, alpha, tau); their
 responses are pooled per slip, fork and omega. A replica is a pure function of its fork and its
-pulse, so a response two files both hold must be the same number: the script stops if one is not.
+pulse, so a response two files both hold must be the same number. The script stops (exit 2) if
+the files hold more than one trajectory or pulse, or two different responses to one replica.
 Prints CSV slip,omega_peak,omega_peak_err,frequencies,forks."""
 import argparse
 import sys
@@ -16,16 +17,28 @@ import h5py
 import numpy as np
 
 
+def refuse(message):  # bad input: exit 2, as slipfork does
+    print(f"peak_fit.py: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def pooled(paths):
     data = {}  # slip -> fork step -> omega -> response
+    pulse = None  # (trajectory, kind, shape, alpha, tau) of every row
     for path in paths:
         with h5py.File(path, "r") as f:
             r = f["results"]
+            for row in zip(r["trajectory"][:], r["kind"][:], r["shape"][:], r["alpha"][:], r["tau"][:]):
+                row = tuple(x.item() for x in row)
+                if pulse is not None and row != pulse:
+                    refuse(f"{path}: a result of trajectory, kind, shape, alpha, tau {row}, where "
+                           f"the others are {pulse}: give sweeps of one trajectory and one pulse")
+                pulse = row
             for slip, fork, omega, y in zip(r["slip"][:], r["fork_step"][:], r["omega"][:], r["response"][:]):
                 row = data.setdefault(int(slip), {}).setdefault(int(fork), {})
                 if float(omega) in row and row[float(omega)] != float(y):
-                    sys.exit(f"peak_fit.py: {path}: slip {slip} fork step {fork} omega {omega}: response "
-                             f"{y!r} differs from {row[float(omega)]!r} in an earlier file")
+                    refuse(f"{path}: slip {slip} fork step {fork} omega {omega}: response "
+                           f"{y!r} differs from {row[float(omega)]!r} in an earlier file")
                 row[float(omega)] = float(y)
     return data
 
@@ -43,8 +56,9 @@ def main():
     parser.add_argument("results", nargs="+")
     args = parser.parse_args()
     rng = np.random.default_rng(0x736C6970)
+    data = pooled(args.results)
     print("slip,omega_peak,omega_peak_err,frequencies,forks")
-    for slip, forks in sorted(pooled(args.results).items()):
+    for slip, forks in sorted(data.items()):
         omegas = sorted(set.intersection(*(set(row) for row in forks.values())))  # at every fork
         y = np.array([[row[w] for w in omegas] for row in forks.values()])
         u = np.log(omegas)
