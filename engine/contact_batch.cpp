@@ -181,6 +181,35 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d row_lo
 
 // The same selection eight slots at a time. Compress into a register and
 // store the whole vector (a compress straight to memory is slow on Zen 4).
+// The positions of particles [0, 8 floor(n / 8)) as rows (x, y, z, 0), eight
+// particles per iteration: a transpose in registers and four whole-vector
+// stores, where a scalar loop makes four stores per particle. Returns how many
+// rows it wrote. Copies only: the same bits.
+__attribute__((target("avx512f,avx512vl"))) int positions_to_rows_avx512(int n, const double* x, const double* y,
+                                                                        const double* z, double* rows) {
+  const __m512d zero = _mm512_setzero_pd();
+  const __m512i pick = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);  // (a0 a1 b0 b1 a2 a3 b2 b3)
+  const __m512i pick_hi = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+  int q = 0;
+  for (; q + 8 <= n; q += 8) {
+    const __m512d vx = _mm512_loadu_pd(x + q), vy = _mm512_loadu_pd(y + q), vz = _mm512_loadu_pd(z + q);
+    const __m512d xy_even = _mm512_unpacklo_pd(vx, vy);  // x0 y0 x2 y2 x4 y4 x6 y6
+    const __m512d xy_odd = _mm512_unpackhi_pd(vx, vy);   // x1 y1 x3 y3 ...
+    const __m512d z0_even = _mm512_unpacklo_pd(vz, zero);  // z0 0 z2 0 ...
+    const __m512d z0_odd = _mm512_unpackhi_pd(vz, zero);   // z1 0 z3 0 ...
+    const __m512d rows02 = _mm512_permutex2var_pd(xy_even, pick, z0_even);     // rows 0, 2
+    const __m512d rows46 = _mm512_permutex2var_pd(xy_even, pick_hi, z0_even);  // rows 4, 6
+    const __m512d rows13 = _mm512_permutex2var_pd(xy_odd, pick, z0_odd);       // rows 1, 3
+    const __m512d rows57 = _mm512_permutex2var_pd(xy_odd, pick_hi, z0_odd);    // rows 5, 7
+    double* out = rows + 4 * static_cast<std::size_t>(q);
+    _mm512_storeu_pd(out, _mm512_shuffle_f64x2(rows02, rows13, 0x44));       // rows 0, 1
+    _mm512_storeu_pd(out + 8, _mm512_shuffle_f64x2(rows02, rows13, 0xEE));   // rows 2, 3
+    _mm512_storeu_pd(out + 16, _mm512_shuffle_f64x2(rows46, rows57, 0x44));  // rows 4, 5
+    _mm512_storeu_pd(out + 24, _mm512_shuffle_f64x2(rows46, rows57, 0xEE));  // rows 6, 7
+  }
+  return q;
+}
+
 __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(const PairTable& t, PeriodicBox box,
                                                                      const Particles& p, ContactBatch& b,
                                                                      bool& too_close) {
@@ -197,7 +226,8 @@ __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(const Pair
   const double* z = p.z.data();
   const int n_all = p.total();
   double* pos4 = b.pos4.data();
-  for (int q = 0; q < n_all; ++q) {  // positions as rows (x, y, z, 0)
+  const int n_rows8 = positions_to_rows_avx512(n_all, x, y, z, pos4);
+  for (int q = n_rows8; q < n_all; ++q) {  // the rest of the rows
     pos4[4 * q] = x[q];
     pos4[4 * q + 1] = y[q];
     pos4[4 * q + 2] = z[q];
