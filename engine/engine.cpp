@@ -155,6 +155,26 @@ SLIPFORK_KERNEL_BODY bool kick_grains_closing_body(Particles& p, double hdt, dou
 }
 SLIPFORK_ISA_DISPATCH(bool, kick_grains_closing, (Particles & p, double hdt, double g), (p, hdt, g))
 
+// The top plate's spheres where the plate is (X, Z), moving with it: the
+// plate's offsets, x wrapped into the box. A kernel of its own so that the
+// wrap's division and floor are vector instructions, not a libm call per sphere.
+SLIPFORK_KERNEL_BODY void place_top_spheres_body(int n, const double* __restrict offset_x,
+                                                 const double* __restrict offset_y, double X, double Z, double VX,
+                                                 double VZ, double lx, double* __restrict x, double* __restrict y,
+                                                 double* __restrict z, double* __restrict vx, double* __restrict vz) {
+  for (int k = 0; k < n; ++k) {
+    x[k] = wrap_periodic(offset_x[k] + X, lx);
+    y[k] = offset_y[k];
+    z[k] = Z;
+    vx[k] = VX;
+    vz[k] = VZ;
+  }
+}
+SLIPFORK_ISA_DISPATCH(void, place_top_spheres,
+                      (int n, const double* offset_x, const double* offset_y, double X, double Z, double VX, double VZ,
+                       double lx, double* x, double* y, double* z, double* vx, double* vz),
+                      (n, offset_x, offset_y, X, Z, VX, VZ, lx, x, y, z, vx, vz))
+
 }  // namespace
 
 void Particles::resize(int grains, int bottom, int top) {
@@ -280,14 +300,9 @@ void Engine::start_drive() {
 
 void Engine::place_top_plate() {
   const int first = p_.first_top();
-  for (int k = 0; k < p_.n_top; ++k) {
-    const int i = first + k;
-    p_.x[i] = wrap_periodic(plate_.offset_x[k] + plate_.X, box_.lx);
-    p_.y[i] = plate_.offset_y[k];
-    p_.z[i] = plate_.Z;
-    p_.vx[i] = plate_.VX;
-    p_.vz[i] = plate_.VZ;
-  }
+  place_top_spheres(p_.n_top, plate_.offset_x.data(), plate_.offset_y.data(), plate_.X, plate_.Z, plate_.VX,
+                    plate_.VZ, box_.lx, p_.x.data() + first, p_.y.data() + first, p_.z.data() + first,
+                    p_.vx.data() + first, p_.vz.data() + first);
 }
 
 void Engine::place_bottom_plate() {
