@@ -123,11 +123,13 @@ int main(int argc, char** argv) {
       double seconds, cpu_seconds, integ, neigh, contacts;
       std::int64_t builds, near_refreshes;
     };
-    std::vector<Run> runs;
     std::vector<double> ts, xs, vxs;
     double w_min = 0, w_max = 0, w_sum = 0;
-    for (int r = 0; r < repeat; ++r) {
+    // One window from the exported state; the phase timers (four clock reads
+    // a step, which the product's steps do not make) only where asked.
+    auto run_window = [&](bool time_phases) {
       engine = start;
+      engine.time_phases(time_phases);
       const slipfork::PhaseTimes before = engine.times();
       const std::int64_t builds_before = engine.neighbours().builds();
       const std::int64_t refreshes_before = engine.near_refreshes();
@@ -157,19 +159,30 @@ int main(int argc, char** argv) {
       const double seconds = since(clock);
       const double cpu_seconds = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
       const slipfork::PhaseTimes& after = engine.times();
-      runs.push_back({seconds, cpu_seconds, after.integration - before.integration,
-                      after.neighbours - before.neighbours, after.contacts - before.contacts,
-                      engine.neighbours().builds() - builds_before, engine.near_refreshes() - refreshes_before});
+      return Run{seconds,
+                 cpu_seconds,
+                 after.integration - before.integration,
+                 after.neighbours - before.neighbours,
+                 after.contacts - before.contacts,
+                 engine.neighbours().builds() - builds_before,
+                 engine.near_refreshes() - refreshes_before};
+    };
+    std::vector<Run> runs;
+    for (int r = 0; r < repeat; ++r) {
+      runs.push_back(run_window(false));
       if (!alternate_with.empty()) {
         std::fflush(stdout);
         const std::string command = alternate_with + " " + std::to_string(r + 1);
         if (std::system(command.c_str()) != 0) throw std::runtime_error("--alternate-with: `" + command + "` failed");
       }
     }
+    // the phases' shares, from one more window with the timers on (the same
+    // trajectory: the series and the end state below are the same either way)
+    const Run phased = run_window(true);
     const Run best = *std::min_element(runs.begin(), runs.end(),
                                        [](const Run& a, const Run& b) { return a.seconds < b.seconds; });
     const double seconds = best.seconds;
-    const double phases = best.integ + best.neigh + best.contacts;
+    const double phases = phased.integ + phased.neigh + phased.contacts;
 
     std::printf("window_steps %lld\n", window);
     std::printf("window_time_units %.6g\n", static_cast<double>(window) * dt);
@@ -181,10 +194,12 @@ int main(int argc, char** argv) {
     std::printf("slipfork_cpu_use_percent %.1f\n", 100 * best.cpu_seconds / seconds);
     std::printf("slipfork_steps_per_s %.1f\n", static_cast<double>(window) / seconds);
     std::printf("slipfork_us_per_step_per_atom %.4f\n", 1e6 * seconds / static_cast<double>(window) / p.total());
-    std::printf("slipfork_integration_s %.4f %.1f%%\n", best.integ, 100 * best.integ / seconds);
-    std::printf("slipfork_neighbours_s %.4f %.1f%%\n", best.neigh, 100 * best.neigh / seconds);
-    std::printf("slipfork_contacts_s %.4f %.1f%%\n", best.contacts, 100 * best.contacts / seconds);
-    std::printf("slipfork_other_s %.4f %.1f%%\n", seconds - phases, 100 * (seconds - phases) / seconds);
+    // the phases, from the window with the timers on: its seconds, their shares
+    std::printf("slipfork_integration_s %.4f %.1f%%\n", phased.integ, 100 * phased.integ / phased.seconds);
+    std::printf("slipfork_neighbours_s %.4f %.1f%%\n", phased.neigh, 100 * phased.neigh / phased.seconds);
+    std::printf("slipfork_contacts_s %.4f %.1f%%\n", phased.contacts, 100 * phased.contacts / phased.seconds);
+    std::printf("slipfork_other_s %.4f %.1f%%\n", phased.seconds - phases,
+                100 * (phased.seconds - phases) / phased.seconds);
     std::printf("neighbour_builds %lld\n", static_cast<long long>(best.builds));
     // the near pairs (Engine): refreshes in the window (list builds refresh them too)
     std::printf("near_refreshes %lld\n", static_cast<long long>(best.near_refreshes));

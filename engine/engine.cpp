@@ -10,7 +10,10 @@ namespace slipfork {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point& t) {
+// The seconds from t to now, t moved to now; 0 and no clock read when the
+// phases are not timed.
+double seconds_since(Clock::time_point& t, bool timed) {
+  if (!timed) return 0;
   const auto now = Clock::now();
   const double s = std::chrono::duration<double>(now - t).count();
   t = now;
@@ -439,7 +442,9 @@ void Engine::kick_plates(double hdt) {
 }
 
 void Engine::step() {
-  auto clock = Clock::now();
+  const bool timed = time_phases_;
+  Clock::time_point clock;
+  if (timed) clock = Clock::now();
   const double dt = dt_, hdt = 0.5 * dt_;  // locals: the stores below cannot alias them
   const GrainsMoved moved = kick_drift_grains(p_, hdt, dt, {build_x_.data(), build_y_.data(), build_z_.data(), build_limit()},
                                               {near_x_.data(), near_y_.data(), near_z_.data(), near_limit_});
@@ -452,20 +457,20 @@ void Engine::step() {
   }
   ++step_;
   place_top_plate();
-  times_.integration += seconds_since(clock);
+  times_.integration += seconds_since(clock, timed);
 
   if (needs_rebuild(moved.from_build)) rebuild();
-  times_.neighbours += seconds_since(clock);
+  times_.neighbours += seconds_since(clock, timed);
 
   compute_forces(moved.from_near);
-  times_.contacts += seconds_since(clock);
+  times_.contacts += seconds_since(clock, timed);
 
   sum_plate_forces();
   if (viscous_damping_ > 0) damp_plates();
   const bool bounded = kick_grains_closing(p_, hdt, viscous_damping_);
   kick_plates(hdt);
   check_guard(bounded);
-  times_.integration += seconds_since(clock);
+  times_.integration += seconds_since(clock, timed);
 }
 
 void Engine::check_guard(bool grains_bounded) const {

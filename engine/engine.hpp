@@ -85,7 +85,10 @@ class Engine {
   // The contact law's parameters, as every step passes them (read-only).
   const ContactParams& contact_params() const { return law_; }
   Rng& rng() { return rng_; }
+  // The seconds spent in each phase of step(), summed while time_phases is on
+  // (off by default: four clock reads a step that only a benchmark reads).
   const PhaseTimes& times() const { return times_; }
+  void time_phases(bool on) { time_phases_ = on; }
   // The near pairs (ContactBatch): how often they were taken from the list,
   // and how many there are now. set_near_margin replaces the default margin
   // (0.05 skin); an infinite one makes every listed pair near, refreshed only
@@ -148,6 +151,7 @@ class Engine {
   std::vector<double> build_x_, build_y_, build_z_;
   double build_X_ = 0, build_Z_ = 0;
   PhaseTimes times_;
+  bool time_phases_ = false;
   ContactBatch batch_;
   // The near pairs' refresh: body positions then; valid until the next list
   // build or restore. near_margin_ is the gap below which a listed pair is
