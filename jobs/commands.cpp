@@ -74,7 +74,8 @@ int run_command(const RunOptions& options) {
   try {
     while (engine.step_count() < target) {
       driver.advance(target);
-      progress.update(engine.time(), engine.step_count());
+      // the clock read every 64th step only: a progress line needs no finer one
+      if (engine.step_count() % 64 == 0) progress.update(engine.time(), engine.step_count());
     }
   } catch (const SimulationError& e) {
     std::fprintf(stderr, "\nslipfork run: stopped: %s\n%s keeps its last good snapshot, step %lld (t = %g)\n",
