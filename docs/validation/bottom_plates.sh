@@ -14,6 +14,13 @@ root=$(cd "$(dirname "$0")/../.." && pwd)
 source "$root/docs/validation/stick_job.sh"
 enter_scan bottom
 seeds=$(echo "${SEEDS:-1 2 3}" | sed 's/ /, /g')
+# The loaded trajectories are those of run.sh's campaign over seeds 1-3 (kinds_seeds.toml: the
+# same scene, length and snapshot spacing): where it has driven them, copies, not a second drive
+# (the sweep refuses a copy whose scene is not the job's, and drives on one that stops short).
+for seed in ${SEEDS:-1 2 3}; do
+  driven="$root/docs/validation/out/loaded/seeds_traj_seed$seed.h5"
+  [ -f "bottom_traj_loaded_seed$seed.h5" ] || [ ! -f "$driven" ] || cp "$driven" "bottom_traj_loaded_seed$seed.h5"
+done
 campaign() {  # name plates variants...: the demo's protocol (jobs/examples/demo.toml) on seeds x variants
   local name=$1 plates=$2 variant
   shift 2
