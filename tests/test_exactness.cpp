@@ -247,3 +247,23 @@ TEST_CASE("selecting contacts among the near pairs gives the whole list's run bi
   CHECK(whole.near_pairs() == whole.neighbours().pairs());
   CHECK(divergence(unread.capture(), whole.capture()).empty());
 }
+
+TEST_CASE("the phase timers change no bit of the run and read no clock unless turned on", "[exactness]") {
+  const Config config = small_scene();
+  Engine untimed = prepare(config);
+  const PhaseTimes before = untimed.times();
+  Engine timed = untimed;
+  timed.time_phases(true);
+  untimed.run_steps(500);
+  timed.run_steps(500);
+  const std::string report = divergence(untimed.capture(), timed.capture());
+  INFO(report);
+  CHECK(report.empty());
+  // off by default: nothing added to the sums in 500 steps
+  CHECK(untimed.times().integration == before.integration);
+  CHECK(untimed.times().neighbours == before.neighbours);
+  CHECK(untimed.times().contacts == before.contacts);
+  // on: the contact phase alone takes most of a step, so its sum grows
+  CHECK(timed.times().contacts > before.contacts);
+  CHECK(timed.times().integration > before.integration);
+}
