@@ -46,9 +46,12 @@ struct GrainsMoved {
 // element by element; in the same pass, how far the drifted positions are
 // from the build's (bx, by, bz) and the refresh's (nx, ny, nz).
 // max(d^2) > limit is any(d^2 > limit) (a NaN counts in neither), and GCC
-// vectorises this select, not a max or an or of bools.
-SLIPFORK_KERNEL_BODY GrainsMoved kick_drift_grains_body(Particles& p, double hdt, double dt, const MovedFrom& build,
-                                                        const MovedFrom& near) {
+// vectorises this select, not a max or an or of bools. TestBuild false leaves
+// the build's test out (from_build false), where the caller knows it cannot
+// fire unless the refresh's does.
+template <bool TestBuild>
+__attribute__((always_inline)) inline GrainsMoved kick_drift_of(Particles& p, double hdt, double dt,
+                                                                const MovedFrom& build, const MovedFrom& near) {
   const int ng = p.n_grains;
   const double* __restrict bx = build.x;
   const double* __restrict by = build.y;
@@ -89,16 +92,41 @@ SLIPFORK_KERNEL_BODY GrainsMoved kick_drift_grains_body(Particles& p, double hdt
     wx[i] += dtir * tx[i];
     wy[i] += dtir * ty[i];
     wz[i] += dtir * tz[i];
-    const double bdx = x[i] - bx[i], bdy = y[i] - by[i], bdz = z[i] - bz[i];
-    far_build = bdx * bdx + bdy * bdy + bdz * bdz > build_limit ? 1.0 : far_build;
+    if constexpr (TestBuild) {
+      const double bdx = x[i] - bx[i], bdy = y[i] - by[i], bdz = z[i] - bz[i];
+      far_build = bdx * bdx + bdy * bdy + bdz * bdz > build_limit ? 1.0 : far_build;
+    }
     const double ndx = x[i] - nx[i], ndy = y[i] - ny[i], ndz = z[i] - nz[i];
     far_near = ndx * ndx + ndy * ndy + ndz * ndz > near_limit ? 1.0 : far_near;
   }
   return {far_build != 0, far_near != 0};
 }
+// build.x null: without the build's test.
+SLIPFORK_KERNEL_BODY GrainsMoved kick_drift_grains_body(Particles& p, double hdt, double dt, const MovedFrom& build,
+                                                        const MovedFrom& near) {
+  return build.x ? kick_drift_of<true>(p, hdt, dt, build, near) : kick_drift_of<false>(p, hdt, dt, build, near);
+}
 SLIPFORK_ISA_DISPATCH(GrainsMoved, kick_drift_grains,
                       (Particles & p, double hdt, double dt, const MovedFrom& build, const MovedFrom& near),
                       (p, hdt, dt, build, near))
+
+// The build's test of kick_drift_grains alone, on the drifted positions: the
+// same expression, so the same answer.
+SLIPFORK_KERNEL_BODY bool moved_from_body(const Particles& p, const MovedFrom& from) {
+  const double* __restrict x = p.x.data();
+  const double* __restrict y = p.y.data();
+  const double* __restrict z = p.z.data();
+  const double* __restrict bx = from.x;
+  const double* __restrict by = from.y;
+  const double* __restrict bz = from.z;
+  double far = 0;
+  for (int i = 0; i < p.n_grains; ++i) {
+    const double bdx = x[i] - bx[i], bdy = y[i] - by[i], bdz = z[i] - bz[i];
+    far = bdx * bdx + bdy * bdy + bdz * bdz > from.limit ? 1.0 : far;
+  }
+  return far != 0;
+}
+SLIPFORK_ISA_DISPATCH(bool, moved_from, (const Particles& p, const MovedFrom& from), (p, from))
 
 // Velocity Verlet's closing half kick for the grains, in one pass with what
 // reads the same elements: with Damped, the viscous damping first (force less
@@ -364,6 +392,16 @@ void Engine::refresh_near() {
   near_Z_ = plate_.Z;
   near_Zb_ = bottom_.Z;
   near_valid_ = true;
+  // While every grain is within half the margin of here (the refresh's test),
+  // it is within d + margin / 2 of its build position, d the farthest any
+  // grain is from it now. Where that stays below half the skin (with room for
+  // rounding), the build's test cannot fire before the refresh's does.
+  double farthest_sq = 0;
+  for (int i = 0; i < ng; ++i) {
+    const double dx = near_x_[i] - build_x_[i], dy = near_y_[i] - build_y_[i], dz = near_z_[i] - build_z_[i];
+    farthest_sq = std::max(farthest_sq, dx * dx + dy * dy + dz * dz);
+  }
+  build_test_needed_ = !(std::sqrt(farthest_sq) + 0.5 * near_margin_ < 0.5 * skin_ * (1 - 1e-9));
   springs_stored_ = true;
   ++near_refreshes_;
 }
@@ -446,8 +484,12 @@ void Engine::step() {
   Clock::time_point clock;
   if (timed) clock = Clock::now();
   const double dt = dt_, hdt = 0.5 * dt_;  // locals: the stores below cannot alias them
-  const GrainsMoved moved = kick_drift_grains(p_, hdt, dt, {build_x_.data(), build_y_.data(), build_z_.data(), build_limit()},
-                                              {near_x_.data(), near_y_.data(), near_z_.data(), near_limit_});
+  const MovedFrom build{build_x_.data(), build_y_.data(), build_z_.data(), build_limit()};
+  const bool test_build = build_test_needed_ || !near_valid_;
+  GrainsMoved moved = kick_drift_grains(p_, hdt, dt, test_build ? build : MovedFrom{},
+                                        {near_x_.data(), near_y_.data(), near_z_.data(), near_limit_});
+  // Without the build's test, a grain can be past its bound only where the refresh's test fired.
+  if (!test_build && moved.from_near) moved.from_build = moved_from(p_, build);
   kick_plates(hdt);
   plate_.X += dt * plate_.VX;
   plate_.Z += dt * plate_.VZ;

@@ -162,6 +162,8 @@ class Engine {
   mutable bool springs_stored_ = true;
   std::vector<double> near_x_, near_y_, near_z_;
   double near_X_ = 0, near_Z_ = 0;
+  // false where no grain can pass the build's bound before the refresh's (refresh_near)
+  bool build_test_needed_ = true;
   std::int64_t near_refreshes_ = 0;
 };
 
