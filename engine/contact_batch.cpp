@@ -179,8 +179,6 @@ __attribute__((target("avx512f,avx512vl"), always_inline)) inline __m512d row_lo
   return _mm512_mask_i32gather_pd(_mm512_setzero_pd(), live, vi, a, 8);
 }
 
-// The same selection eight slots at a time. Compress into a register and
-// store the whole vector (a compress straight to memory is slow on Zen 4).
 // The positions of particles [0, 8 floor(n / 8)) as rows (x, y, z, 0), eight
 // particles per iteration: a transpose in registers and four whole-vector
 // stores, where a scalar loop makes four stores per particle. Returns how many
@@ -210,6 +208,8 @@ __attribute__((target("avx512f,avx512vl"))) int positions_to_rows_avx512(int n, 
   return q;
 }
 
+// The same selection eight slots at a time. Compress into a register and
+// store the whole vector (a compress straight to memory is slow on Zen 4).
 __attribute__((target("avx512f,avx512vl"))) std::size_t select_avx512(const PairTable& t, PeriodicBox box,
                                                                      const Particles& p, ContactBatch& b,
                                                                      bool& too_close) {

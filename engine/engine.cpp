@@ -92,7 +92,7 @@ __attribute__((always_inline)) inline GrainsMoved kick_drift_of(Particles& p, do
     wx[i] += dtir * tx[i];
     wy[i] += dtir * ty[i];
     wz[i] += dtir * tz[i];
-    if constexpr (TestBuild) {
+    if constexpr (TestBuild) {  // moved_from repeats this expression: the two must stay the same
       const double bdx = x[i] - bx[i], bdy = y[i] - by[i], bdz = z[i] - bz[i];
       far_build = bdx * bdx + bdy * bdy + bdz * bdz > build_limit ? 1.0 : far_build;
     }
@@ -111,7 +111,8 @@ SLIPFORK_ISA_DISPATCH(GrainsMoved, kick_drift_grains,
                       (p, hdt, dt, build, near))
 
 // The build's test of kick_drift_grains alone, on the drifted positions: the
-// same expression, so the same answer.
+// same expression, so the same answer. (One inline helper for both measured
+// slower in the drift, through its register allocation, so it is written twice.)
 SLIPFORK_KERNEL_BODY bool moved_from_body(const Particles& p, const MovedFrom& from) {
   const double* __restrict x = p.x.data();
   const double* __restrict y = p.y.data();
