@@ -87,7 +87,7 @@ int main(int argc, char** argv) {
   bool batched_only = false;
   double batch_omega_min = 1.0, batch_omega_max = 9.0;
   std::vector<int> batch_widths{5, 8, 13, 16};
-  int batch_forks = 3;
+  int batch_forks = 0;  // 0: as a sweep's unit takes them (forks_to_fill)
   double batch_fork_spacing = 1.0;
   bool uncached = true;
   std::vector<std::string> overrides;
@@ -111,17 +111,20 @@ int main(int argc, char** argv) {
   app.add_option("--batch-omega-min", batch_omega_min, "lowest frequency of the batch's trains");
   app.add_option("--batch-omega-max", batch_omega_max, "highest frequency of the batch's trains");
   app.add_option("--batch-widths", batch_widths, "replicas per fork timed batched")->delimiter(',');
-  app.add_option("--batch-forks", batch_forks, "forks of one task whose replicas --batch-widths fills lanes across");
+  app.add_option("--batch-forks", batch_forks,
+                 "forks whose replicas --batch-widths fills lanes across (0: as many as a sweep's unit takes)");
   app.add_option("--batch-fork-spacing", batch_fork_spacing, "time between those forks (ending at --t0)");
   app.add_option("--set", overrides, "configuration override KEY=VALUE");
   CLI11_PARSE(app, argc, argv);
+  // the forks driven to before t0: what the widest --batch-widths unit reads
+  const int most_forks = batch_forks > 0 ? batch_forks : static_cast<int>(slipfork::kMostForksTogether);
   if (!(t0 >= 0) || !(tau > 0) || !(pulses > 0) || !(alpha > 0) || every < 1 || series_every < 1 || corr_every < 1 ||
       repeat < 1 || cache_repeat < 1 || frequencies < 1 || !(n_min > 0) || !(n_max >= n_min) || batch_lanes < 2 ||
-      batch_repeat < 1 || !(batch_omega_min > 0) || !(batch_omega_max >= batch_omega_min) || batch_forks < 1 ||
-      !(batch_fork_spacing > 0) || !(t0 - (batch_forks - 1) * batch_fork_spacing >= 0)) {
+      batch_repeat < 1 || !(batch_omega_min > 0) || !(batch_omega_max >= batch_omega_min) || batch_forks < 0 ||
+      !(batch_fork_spacing > 0) || !(t0 - (most_forks - 1) * batch_fork_spacing >= 0)) {
     std::fprintf(stderr, "bench_replicas: need --t0 >= 0; --tau, --pulses, --alpha, --every, --series-every, --corr-every, "
-                         "--repeat, --frequencies, --n-min, --batch-forks, --batch-fork-spacing > 0; --n-max >= --n-min; "
-                         "--t0 >= (--batch-forks - 1) --batch-fork-spacing\n");
+                         "--repeat, --frequencies, --n-min, --batch-fork-spacing > 0; --batch-forks >= 0; --n-max >= --n-min; "
+                         "--t0 >= (forks - 1) --batch-fork-spacing (forks: --batch-forks, or 8 when 0)\n");
     return 2;
   }
 
@@ -142,7 +145,7 @@ int main(int argc, char** argv) {
                                  driven.time(), driven.anchor(),   driven.shear_stress(), 0};
     };
     std::vector<slipfork::ForkPoint> task_forks;
-    for (int f = batch_forks - 1; f > 0; --f) {
+    for (int f = most_forks - 1; f > 0; --f) {
       driven.run_steps(t0_step - f * spacing_steps - driven.step_count());
       task_forks.push_back(fork_here());
     }
@@ -457,9 +460,10 @@ int main(int argc, char** argv) {
     // --batch-repeat pairs. Every lane's final state must equal
     // its solo run's bit for bit; batched_vs_solo is the median of the
     // pairs' ratios, each pair a solo run then a batched one. Then, per
-    // --batch-widths entry w, w replicas per fork at --batch-forks forks run
-    // as respond_all runs a sweep's unit of fork tasks, alternated with the
-    // same replicas alone in the same way.
+    // --batch-widths entry w, w replicas per fork at as many forks as a
+    // sweep's unit takes them (forks_to_fill; or --batch-forks), run as
+    // respond_all runs that unit, alternated with the same replicas alone in
+    // the same way.
     // Timed in CPU seconds of this thread: on a shared machine wall time
     // carries other work's noise, CPU time much less of it.
     {
@@ -555,16 +559,20 @@ int main(int argc, char** argv) {
       // w replicas of one k (the reference and w - 1 trains) at each of the
       // task's forks, as respond_all runs a task's forks together (lanes
       // filled across them), against the same replicas alone
-      std::printf("batch_forks %d spacing %.6g (t0 - %.6g .. t0)\n", batch_forks, batch_fork_spacing,
-                  (batch_forks - 1) * batch_fork_spacing);
-      std::printf("# batch_width replicas_per_fork replica_steps_per_s ratio_to_solo (median of alternated pairs)\n");
+      std::printf("batch_forks %s spacing %.6g (the last forks of t0 - %.6g .. t0)\n",
+                  batch_forks > 0 ? std::to_string(batch_forks).c_str() : "as_units", batch_fork_spacing,
+                  (most_forks - 1) * batch_fork_spacing);
+      std::printf("# batch_width replicas_per_fork replica_steps_per_s ratio_to_solo (median of alternated pairs) forks\n");
       bool widths_equal = true;
       for (const int w : batch_widths) {
         if (w < 2) continue;
         std::vector<slipfork::ForkReplicas> work;
         // the w - 1 trains of each fork; its reference, not cached, is run
         // once beside them (a lane of its own, or alone)
-        for (const auto& f : task_forks) work.push_back({&f, lane_pulses(w)});
+        const std::size_t forks = batch_forks > 0 ? static_cast<std::size_t>(batch_forks)
+                                                  : slipfork::forks_to_fill({{1, static_cast<std::size_t>(w)}});
+        for (std::size_t f = task_forks.size() - forks; f < task_forks.size(); ++f)
+          work.push_back({&task_forks[f], lane_pulses(w)});
         // alternated: the replicas alone, then batched; the median of the pairs' ratios
         std::vector<double> ratios;
         double t = 1e300;
@@ -585,8 +593,9 @@ int main(int argc, char** argv) {
         std::sort(ratios.begin(), ratios.end());
         const std::size_t m = ratios.size();
         const double median = m % 2 ? ratios[m / 2] : 0.5 * (ratios[m / 2 - 1] + ratios[m / 2]);
-        const double rate = static_cast<double>(w) * batch_forks * static_cast<double>(steps) / t;
-        std::printf("batch_width %d %.1f %.2f (spread %.2f %.2f)\n", w, rate, median, ratios.front(), ratios.back());
+        const double rate = static_cast<double>(w) * static_cast<double>(forks) * static_cast<double>(steps) / t;
+        std::printf("batch_width %d %.1f %.2f (spread %.2f %.2f) forks %zu\n", w, rate, median, ratios.front(),
+                    ratios.back(), forks);
       }
       equal = equal && widths_equal;
       std::printf("batched_vs_solo_pairs");

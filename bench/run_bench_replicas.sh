@@ -6,9 +6,10 @@
 # the thread, side by side, best of 5 each; it prints `batched_vs_solo X` (replica steps/s
 # per core, batched over solo) and `batched_equals_solo yes` when every lane's final state
 # equals its solo run bit for bit (and fails otherwise). Then `batch_width N R`: N replicas of
-# one k per fork (the reference and N - 1 trains) at each of the forks at t0 - 2, t0 - 1 and
-# t0 (--batch-forks, --batch-fork-spacing), as a sweep's unit of three fork tasks runs them
-# (lanes filled across the forks), alternated with the same replicas alone; R is the median
+# one k per fork (the reference and N - 1 trains) at each of as many forks, 1 apart and ending
+# at t0, as a sweep's unit of fork tasks takes with such tasks (8 for N = 5 and 13, 3 for 8 and
+# 16; --batch-forks and --batch-fork-spacing set them), run as that unit runs them (lanes filled
+# across the forks), alternated with the same replicas alone; R is the median
 # of 5 pairs' ratios, the spread beside it, and every response must equal its solo one. One
 # core; about 2 minutes with the defaults on the project's 2-core machine; `--batched-only`
 # runs the batched comparisons alone (75 s).

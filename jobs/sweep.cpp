@@ -54,14 +54,6 @@ UnitResult run_unit(const SweepJob& job, const Unit& unit, TaskCache& cache) {
   return run_tasks(job, std::get<std::vector<Task>>(unit), cache);
 }
 
-// The fork tasks a unit takes: with groups of 4 to 7 replicas of one step
-// divisor per fork, three forks fill two batches of 8 lanes nearly. Tasks of
-// a replica or two (the frequencies pulses.refine adds, one fork task each)
-// fill a batch only over more forks: a unit takes up to eight while it holds
-// fewer replicas than one batch's lanes.
-constexpr std::size_t kForksPerUnit = 3;
-constexpr std::size_t kForksPerSparseUnit = 8;
-
 // Rank 0: hands the trajectories' drive tasks and their forks' tasks to the
 // workers (and to itself), observes the slips each drive reports, and writes
 // every result.
@@ -160,8 +152,8 @@ class Master {
     if (work && std::holds_alternative<Task>(*work) && !first_task_) first_task_ = std::chrono::steady_clock::now();
     return work;
   }
-  // The next unit: a drive, or fork tasks of one trajectory (kForksPerUnit,
-  // more while their replicas are few), fewer when the queue would leave
+  // The next unit: a drive, or fork tasks of one trajectory (as many as fill
+  // the lanes best, more while their replicas are few), fewer when the queue would leave
   // ranks without work (the results do not depend on how tasks are grouped).
   std::optional<Unit> next_unit(int rank) {
     std::optional<Work> work = next_work(rank);
@@ -170,7 +162,12 @@ class Master {
     std::vector<Task> tasks{std::move(std::get<Task>(*work))};
     std::size_t replicas = tasks.front().replicas.size();
     const std::size_t share = (campaign_->tasks_queued() + 1) / static_cast<std::size_t>(ranks_);
-    const auto wanted = [&] { return replicas < kBatchLanes ? kForksPerSparseUnit : kForksPerUnit; };
+    // Tasks of a replica or two (the frequencies pulses.refine adds, one fork
+    // task each, their references mostly kept from the grid) fill a batch
+    // only over the most forks: a unit takes that many while it holds fewer
+    // replicas than one batch's lanes.
+    const std::size_t filled = forks_to_fill(lane_groups(tasks.front().replicas), share);
+    const auto wanted = [&] { return replicas < kBatchLanes ? kMostForksTogether : filled; };
     while (tasks.size() < std::min(wanted(), share)) {
       std::optional<Work> more = next_work(rank);
       if (!more) break;

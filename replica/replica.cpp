@@ -1,5 +1,6 @@
 #include "replica/replica.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -81,6 +82,44 @@ int batch_size(std::size_t pending) {
   // alone (1.4 to 1.55 times their rate; 3 lanes: 1.1 to 1.2). Measured on
   // the AMD EPYC with bench/run_bench_replicas.sh, its batch_width lines.
   return pending >= 4 ? static_cast<int>(std::min(pending, kBatchLanes)) : 0;
+}
+
+std::vector<LaneGroup> lane_groups(const std::vector<ReplicaParameters>& replicas) {
+  std::map<std::pair<std::int64_t, double>, std::size_t> lanes;  // by (k, tau): the reference, then the perturbed
+  for (const ReplicaParameters& p : replicas) {
+    auto it = lanes.emplace(std::make_pair(p.k, p.tau), 1).first;
+    if (p.alpha != 0.0) ++it->second;
+  }
+  std::vector<LaneGroup> groups;
+  for (const auto& [key, n] : lanes) groups.push_back({key.first, n});
+  return groups;
+}
+
+std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t most) {
+  most = std::clamp<std::size_t>(most, 1, kMostForksTogether);
+  const std::size_t fewest = std::min(kFewestForksTogether, most);
+  // A replica run alone costs about a third of a batch's step (batched_vs_solo
+  // is near 3 at 8 lanes); a batch's step costs the same whatever its lanes.
+  constexpr double kAloneInBatchSteps = 1.0 / 3.0;
+  auto cost_per_fork = [&](std::size_t forks) {
+    double steps = 0;
+    for (const LaneGroup& g : per_fork) {
+      std::size_t pending = g.lanes * forks;
+      if (adds_reference(pending)) ++pending;
+      double batches = 0;
+      while (const int take = batch_size(pending)) {
+        pending -= static_cast<std::size_t>(take);
+        ++batches;
+      }
+      steps += static_cast<double>(g.k) * (batches + kAloneInBatchSteps * static_cast<double>(pending));
+    }
+    return steps / static_cast<double>(forks);
+  };
+  double least = cost_per_fork(fewest);
+  for (std::size_t n = fewest + 1; n <= most; ++n) least = std::min(least, cost_per_fork(n));
+  std::size_t n = fewest;
+  while (cost_per_fork(n) > 1.01 * least) ++n;
+  return n;
 }
 
 namespace {
@@ -169,9 +208,8 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
             if (ps[n].alpha != 0.0) lanes.push_back({f, &ps[n]});
           }
       }
-      // three lanes left: their last fork's reference (run again, the same
-      // bits) makes them a batch of four, cheaper than the three alone
-      if (lanes.size() % 8 == 3 && lanes.back().pulse) lanes.push_back({lanes.back().fork, nullptr});
+      // their last fork's reference run again (the same bits) where it makes a batch of four
+      if (adds_reference(lanes.size()) && lanes.back().pulse) lanes.push_back({lanes.back().fork, nullptr});
       // where a perturbed lane's end goes
       auto end_of = [&](const Lane& lane) -> ReplicaEnd& {
         return perturbed[lane.fork][static_cast<std::size_t>(lane.pulse - forks[lane.fork].perturbations.data())];

@@ -93,6 +93,27 @@ std::vector<std::vector<Response>> respond_all(const std::vector<ForkReplicas>& 
 // kBatchLanes at most, none (run them alone) below 4.
 inline constexpr std::size_t kBatchLanes = 8;
 int batch_size(std::size_t pending);
+// Whether respond_all runs a group's last fork's reference once more beside
+// its `lanes`: three lanes left over make a batch of four with it, cheaper
+// than the three alone.
+inline bool adds_reference(std::size_t lanes) { return lanes % kBatchLanes == 3; }
+
+// One group of a fork's replicas as respond_all batches them: their step
+// divisor, and their lanes at the fork (the perturbed ones and the reference).
+struct LaneGroup {
+  std::int64_t k;
+  std::size_t lanes;
+};
+// The replica groups of one fork's perturbations (those of one k and tau).
+std::vector<LaneGroup> lane_groups(const std::vector<ReplicaParameters>& replicas);
+// How many forks of one trajectory, with the groups `per_fork` each, a
+// sweep's worker runs together (respond_all over them, one unit of fork
+// tasks): from kFewestForksTogether to `most` (at most kMostForksTogether),
+// the fewest whose batch steps per fork come within 1% of the least (their
+// batches' lanes filled best). Groups of 5 replicas per fork fill 40 of 40
+// lanes over eight forks, 15 of 16 over three.
+inline constexpr std::size_t kFewestForksTogether = 3, kMostForksTogether = 8;
+std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t most = kMostForksTogether);
 
 // A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
 // steps over `window`. No layer profiles.

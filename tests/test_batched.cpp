@@ -281,6 +281,34 @@ TEST_CASE("respond_all over several forks gives each fork's respond() responses 
   CHECK(cache.runs() == one_by_one.runs());  // one reference per fork and k
 }
 
+TEST_CASE("a unit takes the forks whose replicas fill respond_all's batches best", "[batched]") {
+  // lane_groups: one group per (k, tau), its reference and its perturbed replicas (alpha = 0 is the reference)
+  std::vector<ReplicaParameters> replicas;
+  for (const double alpha : {0.02, 0.02, 0.0, 0.02}) replicas.push_back({PulseKind::PressurePlus, PulseShape::Train, 3.0, alpha, 10.0, 1});
+  for (int n = 0; n < 2; ++n) replicas.push_back({PulseKind::ShearMinus, PulseShape::Train, 300.0, 0.02, 10.0, 5});
+  const std::vector<LaneGroup> groups = lane_groups(replicas);
+  REQUIRE(groups.size() == 2);
+  CHECK((groups[0].k == 1 && groups[0].lanes == 4));
+  CHECK((groups[1].k == 5 && groups[1].lanes == 3));
+  // Batches of 8 per fork, counted by hand from batch_size and adds_reference:
+  // 5 lanes per fork fill 2 batches over 3 forks (0.667 a fork), 3 over 4,
+  // 3 and one alone over 5, 4 over 6, 5 over 7 (35 lanes and a reference),
+  // 5 over 8 (0.625 a fork, the least): eight forks.
+  CHECK(forks_to_fill({{1, 5}}) == 8);
+  // 13: 5 batches over 3 forks (1.667 a fork), 13 over 8 (1.625): eight
+  CHECK(forks_to_fill({{1, 13}}) == 8);
+  // 8 and 16 fill whole batches at every count: the fewest
+  CHECK(forks_to_fill({{1, 8}}) == kFewestForksTogether);
+  CHECK(forks_to_fill({{1, 16}}) == kFewestForksTogether);
+  // the Fig. 2c-size job's fork: 45 lanes at k = 1, groups of 5 at k = 2, 3, 4, 7 and 10: 23 batch
+  // steps a fork over 3 forks (17 + 26 x 2), 21.9 over 8 (45 + 26 x 5), 23 over 5 and 6, more over 4 and 7
+  const std::vector<LaneGroup> fig2c{{1, 45}, {2, 5}, {3, 5}, {4, 5}, {7, 5}, {10, 5}};
+  CHECK(forks_to_fill(fig2c) == 8);
+  // at most 7 (the queue's share for each rank): none of 4 to 7 is 1% below 3's 23
+  CHECK(forks_to_fill(fig2c, 7) == 3);
+  CHECK(forks_to_fill({{1, 5}}, 2) == 2);
+}
+
 TEST_CASE("when a lane's guard fires, respond_all reports the solo engine's error word for word", "[batched]") {
   ForkPoint fork = stick_fork().fork;
   // A guard so tight that the stick phase's own overlaps cross it at once.
