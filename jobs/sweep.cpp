@@ -152,7 +152,7 @@ class Master {
     if (work && std::holds_alternative<Task>(*work) && !first_task_) first_task_ = std::chrono::steady_clock::now();
     return work;
   }
-  // The next unit: a drive, or fork tasks of one trajectory (as many as fill
+  // The next unit: a drive, or fork tasks of one trajectory's slip (as many as fill
   // the lanes best, more while their replicas are few), fewer when the queue would leave
   // ranks without work (the results do not depend on how tasks are grouped).
   std::optional<Unit> next_unit(int rank) {
@@ -172,7 +172,8 @@ class Master {
       std::optional<Work> more = next_work(rank);
       if (!more) break;
       auto* task = std::get_if<Task>(&*more);
-      if (!task || task->trajectory != tasks.front().trajectory) {
+      // one slip's forks: another's lie far from them, and share no batch (respond_all)
+      if (!task || task->trajectory != tasks.front().trajectory || task->slip != tasks.front().slip) {
         held_ = std::move(more);
         break;
       }

@@ -122,6 +122,19 @@ std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t mo
   return n;
 }
 
+bool may_share_batches(const ForkPoint& a, const ForkPoint& b) {
+  const DynamicState &p = a.state, &q = b.state;
+  const double lx = a.config.box.lx, ly = a.config.box.ly, bound = a.config.neighbour.skin;
+  auto within = [bound](double dx, double dy, double dz) { return dx * dx + dy * dy + dz * dz <= bound * bound; };
+  if (p.build_x.size() != q.build_x.size() || p.bottom_plate.has_value() != q.bottom_plate.has_value()) return false;
+  for (std::size_t i = 0; i < p.build_x.size(); ++i)
+    if (!within(minimum_image(p.build_x[i] - q.build_x[i], lx, 0.5 * lx),
+                minimum_image(p.build_y[i] - q.build_y[i], ly, 0.5 * ly), p.build_z[i] - q.build_z[i]))
+      return false;
+  if (!within(p.build_X - q.build_X, 0.0, p.build_Z - q.build_Z)) return false;
+  return !p.bottom_plate || within(0.0, 0.0, p.bottom_plate->build_Z - q.bottom_plate->build_Z);
+}
+
 namespace {
 
 void check_perturbation(const Perturbation& p) {
@@ -178,6 +191,17 @@ std::vector<ReplicaEnd> run_batch(const std::vector<ForkReplicas>& forks, std::i
 }
 
 std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplicas>& forks, ReferenceCache& cache) {
+  // which forks' replicas may share batches: each fork's family is the
+  // first fork it may share them with
+  std::vector<std::size_t> family(forks.size());
+  for (std::size_t f = 0; f < forks.size(); ++f) {
+    family[f] = f;
+    for (std::size_t g = 0; g < f; ++g)
+      if (family[g] == g && may_share_batches(*forks[g].fork, *forks[f].fork)) {
+        family[f] = g;
+        break;
+      }
+  }
   // every replica by (fork, index), its k
   std::vector<std::vector<std::int64_t>> k(forks.size());
   std::vector<std::vector<ReplicaEnd>> perturbed(forks.size());
@@ -188,9 +212,9 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
     perturbed[f].resize(ps.size());
     done[f].assign(ps.size(), 0);
   }
-  // Groups in order of first appearance: one (k, tau) each, over every fork;
-  // a group's lanes fork by fork, each fork's reference first when it is not
-  // cached, so a batch spans as few forks as it can.
+  // Groups in order of first appearance: one (k, tau) each, over every fork
+  // of a family; a group's lanes fork by fork, each fork's reference first
+  // when it is not cached, so a batch spans as few forks as it can.
   for (std::size_t f0 = 0; f0 < forks.size(); ++f0)
     for (std::size_t first = 0; first < forks[f0].perturbations.size(); ++first) {
       if (done[f0][first]) continue;
@@ -198,6 +222,7 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
       const double tau = forks[f0].perturbations[first].tau;
       std::vector<Lane> lanes;
       for (std::size_t f = f0; f < forks.size(); ++f) {
+        if (family[f] != family[f0]) continue;
         const auto& ps = forks[f].perturbations;
         bool any = false;
         for (std::size_t n = f == f0 ? first : 0; n < ps.size(); ++n)
@@ -230,7 +255,7 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
           end_of(lanes[next]) = run_replica(*forks[lanes[next].fork].fork, kk, tau, pulse);
       // every fork's reference, alone when no batch took it
       for (std::size_t f = f0; f < forks.size(); ++f)
-        for (std::size_t n = 0; n < forks[f].perturbations.size(); ++n)
+        for (std::size_t n = 0; n < forks[f].perturbations.size() && family[f] == family[f0]; ++n)
           if (k[f][n] == kk && forks[f].perturbations[n].tau == tau) {
             cache.get(*forks[f].fork, kk, tau);
             break;

@@ -89,6 +89,15 @@ struct ForkReplicas {
 };
 std::vector<std::vector<Response>> respond_all(const std::vector<ForkReplicas>& forks, ReferenceCache& cache,
                                                ReplicaMode mode = ReplicaMode::Batched);
+// Whether respond_all may run replicas of forks a and b in one batch: their
+// lists' build positions lie within one skin of each other, so the batch's
+// shared list (BatchedEngine::build_union widens the skin by their spread)
+// reaches at most twice a lane's own skin. Forks between the same two list
+// builds of the trajectory share their build positions exactly, and
+// consecutive builds lie a little over half a skin apart (a grain's move past
+// half the skin starts the next); forks of two slips lie far apart, and a
+// batch of both would step up to twice as slowly.
+bool may_share_batches(const ForkPoint& a, const ForkPoint& b);
 // How many of `pending` replicas of one k the next batch takes:
 // kBatchLanes at most, none (run them alone) below 4.
 inline constexpr std::size_t kBatchLanes = 8;

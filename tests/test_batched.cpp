@@ -281,6 +281,26 @@ TEST_CASE("respond_all over several forks gives each fork's respond() responses 
   CHECK(cache.runs() == one_by_one.runs());  // one reference per fork and k
 }
 
+TEST_CASE("replicas of two forks share batches only where their list builds lie within one skin", "[batched]") {
+  const std::vector<ForkPoint> forks = task_forks();
+  const ForkPoint& fork = forks[2];
+  const double skin = fork.config.neighbour.skin, lx = fork.config.box.lx;
+  CHECK(may_share_batches(fork, fork));
+  auto moved = [&](double dx, double dZ) {
+    ForkPoint f = fork;
+    f.state.build_x[7] += dx;  // one grain's build position
+    f.state.build_Z += dZ;     // the top plate's
+    return f;
+  };
+  CHECK(may_share_batches(fork, moved(0.95 * skin, 0.0)));
+  CHECK_FALSE(may_share_batches(fork, moved(1.05 * skin, 0.0)));
+  CHECK_FALSE(may_share_batches(fork, moved(0.0, 1.05 * skin)));
+  // across the periodic boundary: the nearest image counts
+  CHECK(may_share_batches(fork, moved(lx - 0.95 * skin, 0.0)));
+  // forks 700 and 150 steps before it in the stick phase: the same builds or near them
+  for (std::size_t f = 0; f < 2; ++f) CHECK(may_share_batches(fork, forks[f]));
+}
+
 TEST_CASE("a unit takes the forks whose replicas fill respond_all's batches best", "[batched]") {
   // lane_groups: one group per (k, tau), its reference and its perturbed replicas (alpha = 0 is the reference)
   std::vector<ReplicaParameters> replicas;
