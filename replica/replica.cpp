@@ -115,10 +115,11 @@ std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t mo
     }
     return steps / static_cast<double>(forks);
   };
-  double least = cost_per_fork(fewest);
-  for (std::size_t n = fewest + 1; n <= most; ++n) least = std::min(least, cost_per_fork(n));
+  std::vector<double> cost(most + 1);
+  for (std::size_t n = fewest; n <= most; ++n) cost[n] = cost_per_fork(n);
+  const double least = *std::min_element(cost.begin() + static_cast<std::ptrdiff_t>(fewest), cost.end());
   std::size_t n = fewest;
-  while (cost_per_fork(n) > 1.01 * least) ++n;
+  while (cost[n] > 1.01 * least) ++n;
   return n;
 }
 
@@ -254,12 +255,14 @@ std::vector<std::vector<Response>> respond_batched(const std::vector<ForkReplica
         if (const Perturbation* pulse = lanes[next].pulse)
           end_of(lanes[next]) = run_replica(*forks[lanes[next].fork].fork, kk, tau, pulse);
       // every fork's reference, alone when no batch took it
-      for (std::size_t f = f0; f < forks.size(); ++f)
-        for (std::size_t n = 0; n < forks[f].perturbations.size() && family[f] == family[f0]; ++n)
+      for (std::size_t f = f0; f < forks.size(); ++f) {
+        if (family[f] != family[f0]) continue;
+        for (std::size_t n = 0; n < forks[f].perturbations.size(); ++n)
           if (k[f][n] == kk && forks[f].perturbations[n].tau == tau) {
             cache.get(*forks[f].fork, kk, tau);
             break;
           }
+      }
     }
   std::vector<std::vector<Response>> out(forks.size());
   for (std::size_t f = 0; f < forks.size(); ++f) {
