@@ -186,6 +186,10 @@ std::size_t CampaignScheduler::tasks_queued() const {
   return n;
 }
 
+std::size_t CampaignScheduler::tasks_queued(std::int64_t trajectory, std::int64_t slip) const {
+  return trajectories_.at(static_cast<std::size_t>(trajectory))->scheduler.queued(slip);
+}
+
 std::size_t CampaignScheduler::tasks_left() const {
   std::size_t n = 0;
   for (const auto& t : trajectories_) n += t->scheduler.queued() + t->scheduler.deferred();

@@ -70,6 +70,7 @@ class CampaignScheduler {
   std::size_t tasks_total() const;
   std::size_t tasks_left() const;  // queued or deferred
   std::size_t tasks_queued() const;
+  std::size_t tasks_queued(std::int64_t trajectory, std::int64_t slip) const;  // of one slip
   double driven_to(std::size_t trajectory) const;  // the time its file reaches
   double earliest_driving() const;                 // the least of those still driving (until when none)
 

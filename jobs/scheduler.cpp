@@ -112,6 +112,10 @@ std::size_t Scheduler::drop_deferred() {
   return n;
 }
 
+std::size_t Scheduler::queued(std::int64_t slip) const {
+  return static_cast<std::size_t>(std::count_if(queue_.begin(), queue_.end(), [slip](const Task& t) { return t.slip == slip; }));
+}
+
 std::optional<Task> Scheduler::next() {
   if (queue_.empty()) return std::nullopt;
   Task task = std::move(queue_.front());

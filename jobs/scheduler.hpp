@@ -55,6 +55,7 @@ class Scheduler {
 
   bool queue_empty() const { return queue_.empty(); }
   std::size_t queued() const { return queue_.size(); }
+  std::size_t queued(std::int64_t slip) const;  // of one slip
   std::size_t deferred() const { return deferred_.size(); }
   std::size_t tasks_total() const { return tasks_total_; }
   std::size_t tasks_done() const { return tasks_done_; }

@@ -3,6 +3,7 @@
 #include <H5public.h>  // H5_HAVE_THREADSAFE
 #include <mpi.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -152,23 +153,45 @@ class Master {
     if (work && std::holds_alternative<Task>(*work) && !first_task_) first_task_ = std::chrono::steady_clock::now();
     return work;
   }
+  // The fork tasks other ranks than `asking` still have to run, estimated:
+  // each running unit's forks less those its time so far would have run at
+  // the mean time per fork task so far (all of them before any has ended).
+  double forks_still_running(int asking) const {
+    const auto now = std::chrono::steady_clock::now();
+    double forks = 0;
+    for (const auto& [rank, unit] : running_) {
+      if (rank == asking) continue;
+      const double done = timed_tasks_ > 0 ? std::chrono::duration<double>(now - unit.start).count() /
+                                                 (task_seconds_ / static_cast<double>(timed_tasks_))
+                                           : 0.0;
+      forks += std::max(0.0, static_cast<double>(unit.forks) - done);
+    }
+    return forks;
+  }
   // The next unit: a drive, or fork tasks of one trajectory's slip (as many as fill
   // the lanes best, more while their replicas are few), fewer when the queue would leave
-  // ranks without work (the results do not depend on how tasks are grouped).
+  // ranks without work (the results do not depend on how tasks are grouped). The
+  // rank's share counts the forks other ranks have still to run: they come back
+  // for more only after those, so a short queue is not cut into small units as if
+  // every rank were waiting for it.
   std::optional<Unit> next_unit(int rank) {
     std::optional<Work> work = next_work(rank);
     if (!work) return std::nullopt;
     if (auto* drive = std::get_if<DriveTask>(&*work)) return Unit{*drive};
     std::vector<Task> tasks{std::move(std::get<Task>(*work))};
     std::size_t replicas = tasks.front().replicas.size();
-    const std::size_t share = (campaign_->tasks_queued() + 1) / static_cast<std::size_t>(ranks_);
+    const std::size_t running = static_cast<std::size_t>(std::llround(forks_still_running(rank)));
+    const std::size_t share = (campaign_->tasks_queued() + running + 1) / static_cast<std::size_t>(ranks_);
     // Tasks of a replica or two (the frequencies pulses.refine adds, one fork
     // task each, their references mostly kept from the grid) fill a batch
     // only over the most forks: a unit takes that many while it holds fewer
     // replicas than one batch's lanes.
     const std::size_t filled = forks_to_fill(lane_groups(tasks.front().replicas), share);
     const auto wanted = [&] { return replicas < kBatchLanes ? kMostForksTogether : filled; };
-    while (tasks.size() < std::min(wanted(), share)) {
+    // this slip's last forks with these where they would fill their lanes worse alone
+    const std::size_t of_slip = 1 + campaign_->tasks_queued(tasks.front().trajectory, tasks.front().slip);
+    const std::size_t target = forks_for_unit(lane_groups(tasks.front().replicas), std::min(wanted(), share), of_slip);
+    while (tasks.size() < target) {
       std::optional<Work> more = next_work(rank);
       if (!more) break;
       auto* task = std::get_if<Task>(&*more);
@@ -184,6 +207,7 @@ class Master {
     ForksRun& ran = ran_[rank];
     if (ran.trajectory != tasks.front().trajectory) ran = {tasks.front().trajectory, {}};
     for (const Task& task : tasks) ran.forks.insert(task.fork_step);
+    running_[rank] = {std::chrono::steady_clock::now(), tasks.size()};
     return Unit{std::move(tasks)};
   }
   // Each task's outcome, or the drive's result, recorded.
@@ -222,6 +246,9 @@ class Master {
     for (auto& r : rows.rows) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
     for (auto& r : rows.relaxations) r.computed_by = computed_by_[static_cast<std::size_t>(rank)];
     replica_steps_ += rows.replica_steps;
+    task_seconds_ += rows.seconds;
+    ++timed_tasks_;
+    running_.erase(rank);  // a unit's tasks are answered together, once it has ended
     pending_.timings.push_back({task.trajectory, task.slip, task.fork_step, -1, rows.seconds});
     pending_.tasks.emplace_back(task, std::move(rows));
   }
@@ -407,6 +434,14 @@ class Master {
     bool failed = false;  // a task failed: the failures table changed
   } pending_;  // what arrived since the last write
   std::unique_ptr<Local> local_;  // rank 0's work in progress (with workers)
+  // per rank: when its unit of fork tasks started, and its forks
+  struct UnitRunning {
+    std::chrono::steady_clock::time_point start;
+    std::size_t forks = 0;
+  };
+  std::map<int, UnitRunning> running_;
+  double task_seconds_ = 0;  // the fork tasks' seconds so far, and their count
+  std::size_t timed_tasks_ = 0;
   int in_flight_ = 0;
   double replica_steps_ = 0;
   bool results_exist_ = false;

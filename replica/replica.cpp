@@ -95,32 +95,50 @@ std::vector<LaneGroup> lane_groups(const std::vector<ReplicaParameters>& replica
   return groups;
 }
 
-std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t most) {
-  most = std::clamp<std::size_t>(most, 1, kMostForksTogether);
-  const std::size_t fewest = std::min(kFewestForksTogether, most);
+double batch_steps_per_fork(const std::vector<LaneGroup>& per_fork, std::size_t forks) {
   // A replica run alone costs about a third of a batch's step (batched_vs_solo
   // is near 3 at 8 lanes); a batch's step costs the same whatever its lanes.
   constexpr double kAloneInBatchSteps = 1.0 / 3.0;
-  auto cost_per_fork = [&](std::size_t forks) {
-    double steps = 0;
-    for (const LaneGroup& g : per_fork) {
-      std::size_t pending = g.lanes * forks;
-      if (adds_reference(pending)) ++pending;
-      double batches = 0;
-      while (const int take = batch_size(pending)) {
-        pending -= static_cast<std::size_t>(take);
-        ++batches;
-      }
-      steps += static_cast<double>(g.k) * (batches + kAloneInBatchSteps * static_cast<double>(pending));
+  double steps = 0;
+  for (const LaneGroup& g : per_fork) {
+    std::size_t pending = g.lanes * forks;
+    if (adds_reference(pending)) ++pending;
+    double batches = 0;
+    while (const int take = batch_size(pending)) {
+      pending -= static_cast<std::size_t>(take);
+      ++batches;
     }
-    return steps / static_cast<double>(forks);
-  };
+    steps += static_cast<double>(g.k) * (batches + kAloneInBatchSteps * static_cast<double>(pending));
+  }
+  return steps / static_cast<double>(forks);
+}
+
+std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t most) {
+  most = std::clamp<std::size_t>(most, 1, kMostForksTogether);
+  const std::size_t fewest = std::min(kFewestForksTogether, most);
   std::vector<double> cost(most + 1);
-  for (std::size_t n = fewest; n <= most; ++n) cost[n] = cost_per_fork(n);
+  for (std::size_t n = fewest; n <= most; ++n) cost[n] = batch_steps_per_fork(per_fork, n);
   const double least = *std::min_element(cost.begin() + static_cast<std::ptrdiff_t>(fewest), cost.end());
   std::size_t n = fewest;
   while (cost[n] > 1.01 * least) ++n;
   return n;
+}
+
+std::size_t forks_for_unit(const std::vector<LaneGroup>& per_fork, std::size_t balanced, std::size_t of_slip) {
+  balanced = std::clamp<std::size_t>(balanced, 1, std::max<std::size_t>(of_slip, 1));
+  const std::size_t most = std::min(of_slip, kMostForksTogether);
+  if (most <= balanced || of_slip - balanced >= kFewestForksTogether) return balanced;
+  // unit[n]: the batch steps of a unit of n forks; rest[m]: of m forks split into the cheapest units
+  std::vector<double> unit(kMostForksTogether + 1, 0.0), rest(of_slip + 1, 0.0);
+  for (std::size_t n = 1; n <= kMostForksTogether; ++n) unit[n] = static_cast<double>(n) * batch_steps_per_fork(per_fork, n);
+  for (std::size_t m = 1; m <= of_slip; ++m) {
+    rest[m] = unit[std::min(m, kMostForksTogether)] + rest[m - std::min(m, kMostForksTogether)];
+    for (std::size_t n = 1; n <= std::min(m, kMostForksTogether); ++n) rest[m] = std::min(rest[m], unit[n] + rest[m - n]);
+  }
+  std::size_t best = balanced;
+  for (std::size_t n = balanced + 1; n <= most; ++n)
+    if (unit[n] + rest[of_slip - n] < unit[best] + rest[of_slip - best]) best = n;
+  return best;
 }
 
 bool may_share_batches(const ForkPoint& a, const ForkPoint& b) {

@@ -123,6 +123,18 @@ std::vector<LaneGroup> lane_groups(const std::vector<ReplicaParameters>& replica
 // lanes over eight forks, 15 of 16 over three.
 inline constexpr std::size_t kFewestForksTogether = 3, kMostForksTogether = 8;
 std::size_t forks_to_fill(const std::vector<LaneGroup>& per_fork, std::size_t most = kMostForksTogether);
+// The batch steps per fork of `forks` forks run together (respond_all's
+// batches, a replica run alone counted as a third of one, times k), the cost
+// forks_to_fill minimises.
+double batch_steps_per_fork(const std::vector<LaneGroup>& per_fork, std::size_t forks);
+// How many of a slip's `of_slip` fork tasks (the groups `per_fork` each) the
+// next unit takes, given the count `balanced` that the rank's share of the
+// queue and forks_to_fill allow. Where fewer than kFewestForksTogether would
+// be left, it takes up to all of them (at most kMostForksTogether) if that
+// lowers the batch steps of the slip's tasks in all, the rest split as
+// cheaply as it can be: a slip's last forks, run one or two to a unit, fill
+// their lanes worst.
+std::size_t forks_for_unit(const std::vector<LaneGroup>& per_fork, std::size_t balanced, std::size_t of_slip);
 
 // A relaxation replica: alpha = 0, drive stopped; C(t, t + s) every `every`
 // steps over `window`. No layer profiles.

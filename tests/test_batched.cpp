@@ -329,6 +329,29 @@ TEST_CASE("a unit takes the forks whose replicas fill respond_all's batches best
   CHECK(forks_to_fill({{1, 5}}, 2) == 2);
 }
 
+TEST_CASE("a unit takes a slip's last forks with it where they would fill their lanes worse alone", "[batched]") {
+  // batch steps of n forks of 5 lanes, by hand as above: 1 (one padded batch), 1 2/3 (8 and 2
+  // alone), 2, 3, 3 1/3, 4, 5, 5 for n = 1 to 8
+  const double by_hand[] = {1.0, 5.0 / 3.0, 2.0, 3.0, 10.0 / 3.0, 4.0, 5.0, 5.0};
+  for (std::size_t n = 1; n <= 8; ++n)
+    CHECK(static_cast<double>(n) * batch_steps_per_fork({{1, 5}}, n) == Approx(by_hand[n - 1]));
+  // 5 left, 3 balanced: 3 then 2 cost 2 + 1 2/3, 4 then 1 cost 3 + 1, all 5 together 3 1/3
+  CHECK(forks_for_unit({{1, 5}}, 3, 5) == 5);
+  // 3 left, 1 balanced: 1 + 1 2/3 or 1 2/3 + 1 against 2 for the three together
+  CHECK(forks_for_unit({{1, 5}}, 1, 3) == 3);
+  // 4 left, 3 balanced: 3 then 1 cost 3, as all 4 do: no gain, the balanced count stays
+  CHECK(forks_for_unit({{1, 5}}, 3, 4) == 3);
+  // never above the most forks together, whatever is left behind
+  CHECK(forks_for_unit({{1, 5}}, 8, 10) == 8);
+  // enough left for units of their own: the balanced count, even where more would cost less
+  CHECK(forks_for_unit({{1, 5}}, 2, 30) == 2);
+  // the Fig. 2c-size job's last five forks: 3 and 2 cost 69 + 55 batch steps, the five together 115
+  const std::vector<LaneGroup> fig2c{{1, 45}, {2, 5}, {3, 5}, {4, 5}, {7, 5}, {10, 5}};
+  CHECK(5.0 * batch_steps_per_fork(fig2c, 5) == Approx(115.0));
+  CHECK(2.0 * batch_steps_per_fork(fig2c, 2) == Approx(55.0));
+  CHECK(forks_for_unit(fig2c, 3, 5) == 5);
+}
+
 TEST_CASE("when a lane's guard fires, respond_all reports the solo engine's error word for word", "[batched]") {
   ForkPoint fork = stick_fork().fork;
   // A guard so tight that the stick phase's own overlaps cross it at once.
