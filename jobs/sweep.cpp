@@ -186,11 +186,12 @@ class Master {
     // task each, their references mostly kept from the grid) fill a batch
     // only over the most forks: a unit takes that many while it holds fewer
     // replicas than one batch's lanes.
-    const std::size_t filled = forks_to_fill(lane_groups(tasks.front().replicas), share);
+    const std::vector<LaneGroup> groups = lane_groups(tasks.front().replicas);
+    const std::size_t filled = forks_to_fill(groups, share);
     const auto wanted = [&] { return replicas < kBatchLanes ? kMostForksTogether : filled; };
     // this slip's last forks with these where they would fill their lanes worse alone
     const std::size_t of_slip = 1 + campaign_->tasks_queued(tasks.front().trajectory, tasks.front().slip);
-    const std::size_t target = forks_for_unit(lane_groups(tasks.front().replicas), std::min(wanted(), share), of_slip);
+    const std::size_t target = forks_for_unit(groups, std::min(wanted(), share), of_slip);
     while (tasks.size() < target) {
       std::optional<Work> more = next_work(rank);
       if (!more) break;

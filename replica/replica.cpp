@@ -132,7 +132,7 @@ std::size_t forks_for_unit(const std::vector<LaneGroup>& per_fork, std::size_t b
   std::vector<double> unit(kMostForksTogether + 1, 0.0), rest(of_slip + 1, 0.0);
   for (std::size_t n = 1; n <= kMostForksTogether; ++n) unit[n] = static_cast<double>(n) * batch_steps_per_fork(per_fork, n);
   for (std::size_t m = 1; m <= of_slip; ++m) {
-    rest[m] = unit[std::min(m, kMostForksTogether)] + rest[m - std::min(m, kMostForksTogether)];
+    rest[m] = INFINITY;
     for (std::size_t n = 1; n <= std::min(m, kMostForksTogether); ++n) rest[m] = std::min(rest[m], unit[n] + rest[m - n]);
   }
   std::size_t best = balanced;
