@@ -228,7 +228,10 @@ class Master {
         record_failure(Work{tasks[t]}, outcomes[t].failure);
       }
     }
+    unit_ended(rank);
   }
+  // The rank's unit of fork tasks has ended, whether its tasks gave results or failed.
+  void unit_ended(int rank) { running_.erase(rank); }
 
   // A result that has arrived joins the next write (flush): every result
   // that arrives while rank 0 writes goes into one write, so rank 0's cost
@@ -249,7 +252,6 @@ class Master {
     replica_steps_ += rows.replica_steps;
     task_seconds_ += rows.seconds;
     ++timed_tasks_;
-    running_.erase(rank);  // a unit's tasks are answered together, once it has ended
     pending_.timings.push_back({task.trajectory, task.slip, task.fork_step, -1, rows.seconds});
     pending_.tasks.emplace_back(task, std::move(rows));
   }
@@ -388,7 +390,10 @@ class Master {
       else result = decode_driven(buffer);
       record(work, result, source);
     }
-    if (awaited.empty()) idle_.push_back(source);
+    if (awaited.empty()) {
+      unit_ended(source);  // a worker answers its unit's tasks together, once the unit has ended
+      idle_.push_back(source);
+    }
     return true;
   }
 
