@@ -5,7 +5,8 @@
 # 1. the clock (bench/roofline/clock.c: a chain of dependent adds, one per cycle) and the
 #    throughput and latency of 512-bit multiply, add, divide, square root and gather, and the
 #    throughput of multiplies and adds side by side
-#    (bench/roofline/ports.c);
+#    (bench/roofline/ports.c); how many multiplies waiting on one result the core holds while
+#    it runs on, and the 512-bit store and load throughput (bench/roofline/window.c);
 # 2. the driven step (bench_engine, scene `paper`) under `perf record -e cpu-clock` (this
 #    machine exposes no hardware counters): its rate, the contacts per step, and the hot
 #    loop of the AVX-512 contact law (bench/roofline/hot_loop.py): its instruction mix per
@@ -21,9 +22,11 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 gcc -O2 bench/roofline/clock.c -o "$work/clock"
 gcc -O2 -mavx512f -mavx512dq bench/roofline/ports.c -o "$work/ports"
+gcc -O2 -mavx512f bench/roofline/window.c -o "$work/window"
 ghz=$("$work/clock" | awk '{print $2}')
 echo "clock_GHz $ghz"
 "$work/ports" "$ghz"
+"$work/window" "$ghz"
 (cd "$work" && perf record -q -e cpu-clock -F 4000 -o driven.data "$OLDPWD/$build/bench_engine" --t0 50 --steps 20000 \
   --repeat 1 --data "$work/fault.data" > driven.txt 2> /dev/null)
 grep -E "^slipfork_steps_per_s|^slipfork_contacts_s|^pairs_in_contact|^near_pairs" "$work/driven.txt"
