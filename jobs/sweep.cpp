@@ -191,8 +191,9 @@ class Master {
     const auto wanted = [&] { return replicas < kBatchLanes ? kMostForksTogether : filled; };
     // this slip's last forks with these where they would fill their lanes worse alone
     const std::size_t of_slip = 1 + campaign_->tasks_queued(tasks.front().trajectory, tasks.front().slip);
-    const std::size_t target = forks_for_unit(groups, std::min(wanted(), share), of_slip);
-    while (tasks.size() < target) {
+    // asked again as the unit grows: `wanted` falls to `filled` once it holds a batch's lanes
+    const auto target = [&] { return forks_for_unit(groups, std::min(wanted(), share), of_slip); };
+    while (tasks.size() < target()) {
       std::optional<Work> more = next_work(rank);
       if (!more) break;
       auto* task = std::get_if<Task>(&*more);
