@@ -424,7 +424,8 @@ SLIPFORK_AVX512_FN void lane_forces_avx512(const ForceArgs& args) {
 #endif
 
 // The top plate's spheres follow each lane's plate (place_top_plate's
-// expressions, lane by lane).
+// expressions, lane by lane), and their fx and fz, the only force lines of
+// theirs that are read (the plate's force), are cleared for the step's sums.
 struct TopPlateArgs {
   int nt;
   const double *offset_x, *X, *Z, *VX, *VZ;  // per sphere; per lane
@@ -441,6 +442,8 @@ __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs
   double* __restrict z = a.body + kZ * L;
   double* __restrict vx = a.body + kVx * L;
   double* __restrict vz = a.body + kVz * L;
+  double* __restrict fx = a.body + kFx * L;
+  double* __restrict fz = a.body + kFz * L;
   for (int k = 0; k < a.nt; ++k)
     for (int l = 0; l < L; ++l) {
       const std::size_t u = static_cast<std::size_t>(k) * particle_block(L) + l;
@@ -448,6 +451,7 @@ __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs
       z[u] = Z[l];
       vx[u] = VX[l];
       vz[u] = VZ[l];
+      fx[u] = fz[u] = 0.0;
     }
 }
 
@@ -688,12 +692,19 @@ void BatchedEngine::set_plate_forcing(int lane, Engine::PlateForcing forcing, bo
 
 void BatchedEngine::place_bottom_plates() {
   if (!bottom_loaded_) return;
-  for (int k = 0; k < nb_; ++k)
+  const double* __restrict Zb = Zb_.data();
+  const double* __restrict VZb = VZb_.data();
+  for (int k = 0; k < nb_; ++k) {
+    double* __restrict z = z_ + at(ng_ + k, 0);
+    double* __restrict vz = vz_ + at(ng_ + k, 0);
+    double* __restrict fz = fz_ + at(ng_ + k, 0);
+    const double offset = bottom_offset_z_[k];
     for (int l = 0; l < width_; ++l) {
-      const std::size_t u = at(ng_ + k, l);
-      z_[u] = Zb_[l] + bottom_offset_z_[k];  // place_bottom_plate's expression
-      vz_[u] = VZb_[l];
+      z[l] = Zb[l] + offset;  // place_bottom_plate's expression
+      vz[l] = VZb[l];
+      fz[l] = 0.0;  // the one force line of theirs that is read (the plate's force)
     }
+  }
 }
 
 void BatchedEngine::place_top_plates() {
@@ -872,13 +883,9 @@ void BatchedEngine::refresh_near() {
 }
 
 bool BatchedEngine::compute_forces(bool drift_next) {
-  // The grains' forces were cleared by the first kick; of the plates', only
-  // the top spheres' fx and fz are read (the plate's force), so only they
-  // are cleared: the rest sum up unread.
-  for (int i = ng_ + nb_; i < n_; ++i)
-    for (double* f : {fx_, fz_}) std::fill_n(f + at(i, 0), width_, 0.0);
-  if (bottom_loaded_)  // of a loaded bottom plate's, the fz its force sums
-    for (int i = ng_; i < ng_ + nb_; ++i) std::fill_n(fz_ + at(i, 0), width_, 0.0);
+  // The grains' forces were cleared by the first kick, the plates' that are
+  // read by their placing (place_top_plates, place_bottom_plates): the rest
+  // sum up unread.
   std::fill(overlap_flag_.begin(), overlap_flag_.end(), 0);
   const ForceArgs args{ng_,
                        width_,
@@ -949,20 +956,26 @@ void BatchedEngine::advance(bool another) {
 
   const bool kicked = compute_forces(another);
 
-  const int first = ng_ + nb_;
+  // The plates' forces: per lane the solo engine's sums, sphere by sphere,
+  // run over the lanes at once.
+  double sum_x[kMaxLanes] = {}, sum_z[kMaxLanes] = {}, bottom_z[kMaxLanes] = {};
+  for (int k = 0; k < nt_; ++k) {
+    const double* f_x = fx_ + at(ng_ + nb_ + k, 0);
+    const double* f_z = fz_ + at(ng_ + nb_ + k, 0);
+    for (int l = 0; l < width_; ++l) {
+      sum_x[l] += f_x[l];
+      sum_z[l] += f_z[l];
+    }
+  }
+  if (bottom_loaded_)
+    for (int k = 0; k < nb_; ++k) {
+      const double* f_z = fz_ + at(ng_ + k, 0);
+      for (int l = 0; l < width_; ++l) bottom_z[l] += f_z[l];
+    }
   for (int l = 0; l < width_; ++l) {
-    double sum_x = 0, sum_z = 0;
-    for (int k = 0; k < nt_; ++k) {
-      sum_x += fx_[at(first + k, l)];
-      sum_z += fz_[at(first + k, l)];
-    }
-    FX_[l] = sum_x + -kd_ * (X_[l] - anchor_[l]);
-    FZ_[l] = sum_z - load_force_;
-    if (bottom_loaded_) {
-      double bottom_z = 0;
-      for (int k = 0; k < nb_; ++k) bottom_z += fz_[at(ng_ + k, l)];
-      FZb_[l] = bottom_z + load_force_;
-    }
+    FX_[l] = sum_x[l] + -kd_ * (X_[l] - anchor_[l]);
+    FZ_[l] = sum_z[l] - load_force_;
+    if (bottom_loaded_) FZb_[l] = bottom_z[l] + load_force_;
     if (forcing_[l]) {
       double extra_x = 0, extra_z = 0;
       forcing_[l](start_step_[l] + step_, extra_x, extra_z);
