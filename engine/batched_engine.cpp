@@ -455,6 +455,39 @@ __attribute__((always_inline)) inline void place_top_of_width(const TopPlateArgs
     }
 }
 
+// The plates' force sums, per lane the solo engine's (sum_plate_forces):
+// sphere by sphere in order, over the lanes at once.
+struct PlateSumArgs {
+  int nt, nb;                         // nb: a loaded bottom plate's spheres (0 when fixed)
+  const double *top, *bottom;         // the first top and bottom sphere's blocks
+  double *sum_x, *sum_z, *bottom_z;   // out, per lane
+};
+template <int L>
+__attribute__((always_inline)) inline void plate_sums_of_width(const PlateSumArgs& a) {
+  constexpr std::size_t S = particle_block(L);
+  double sum_x[L] = {}, sum_z[L] = {}, bottom_z[L] = {};
+  for (int k = 0; k < a.nt; ++k) {
+    const double* __restrict f = a.top + static_cast<std::size_t>(k) * S;
+    for (int l = 0; l < L; ++l) {
+      sum_x[l] += f[kFx * L + l];
+      sum_z[l] += f[kFz * L + l];
+    }
+  }
+  for (int k = 0; k < a.nb; ++k) {
+    const double* __restrict f = a.bottom + static_cast<std::size_t>(k) * S;
+    for (int l = 0; l < L; ++l) bottom_z[l] += f[kFz * L + l];
+  }
+  for (int l = 0; l < L; ++l) {
+    a.sum_x[l] = sum_x[l];
+    a.sum_z[l] = sum_z[l];
+    a.bottom_z[l] = bottom_z[l];
+  }
+}
+SLIPFORK_KERNEL_BODY void plate_sums_8_body(const PlateSumArgs& a) { plate_sums_of_width<8>(a); }
+SLIPFORK_KERNEL_BODY void plate_sums_16_body(const PlateSumArgs& a) { plate_sums_of_width<16>(a); }
+SLIPFORK_ISA_DISPATCH(void, plate_sums_8, (const PlateSumArgs& a), (a))
+SLIPFORK_ISA_DISPATCH(void, plate_sums_16, (const PlateSumArgs& a), (a))
+
 // Per listed pair, whether it is closer than r_i + r_j + margin in some
 // lane: what refresh_near keeps.
 template <int L>
@@ -956,22 +989,10 @@ void BatchedEngine::advance(bool another) {
 
   const bool kicked = compute_forces(another);
 
-  // The plates' forces: per lane the solo engine's sums, sphere by sphere,
-  // run over the lanes at once.
-  double sum_x[kMaxLanes] = {}, sum_z[kMaxLanes] = {}, bottom_z[kMaxLanes] = {};
-  for (int k = 0; k < nt_; ++k) {
-    const double* f_x = fx_ + at(ng_ + nb_ + k, 0);
-    const double* f_z = fz_ + at(ng_ + nb_ + k, 0);
-    for (int l = 0; l < width_; ++l) {
-      sum_x[l] += f_x[l];
-      sum_z[l] += f_z[l];
-    }
-  }
-  if (bottom_loaded_)
-    for (int k = 0; k < nb_; ++k) {
-      const double* f_z = fz_ + at(ng_ + k, 0);
-      for (int l = 0; l < width_; ++l) bottom_z[l] += f_z[l];
-    }
+  double sum_x[kMaxLanes], sum_z[kMaxLanes], bottom_z[kMaxLanes];
+  const PlateSumArgs sums{nt_, bottom_loaded_ ? nb_ : 0, &body_[at(ng_ + nb_, 0)], &body_[at(ng_, 0)],
+                          sum_x, sum_z, bottom_z};
+  (width_ == 8 ? plate_sums_8 : plate_sums_16)(sums);
   for (int l = 0; l < width_; ++l) {
     FX_[l] = sum_x[l] + -kd_ * (X_[l] - anchor_[l]);
     FZ_[l] = sum_z[l] - load_force_;
