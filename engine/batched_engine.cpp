@@ -684,7 +684,7 @@ BatchedEngine::BatchedEngine(const std::vector<const Engine*>& prototypes)
   guard_sum_.assign(L, 0.0);
   fastest_.assign(L, 0.0);
   travel_.assign(L, 0.0);
-  near_margin_ = kNearMarginPerSkin * skin_;
+  near_margin_ = kBatchedNearMarginPerSkin * skin_;
 
   reference_.resize(ng_, nb_, nt_);
   reference_.radius = radius_;
