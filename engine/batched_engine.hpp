@@ -51,6 +51,12 @@ enum NearPairConstant {
 // doubles per near pair block at a lane width
 constexpr std::size_t pair_block(int width) { return 3 * static_cast<std::size_t>(width) + kPairConstantLine; }
 
+// The batched engine's near pairs' margin per unit of the skin: a near pair
+// costs every lane's work, while a refresh costs per listed pair as in the
+// solo engine, so its fastest margin is narrower than kNearMarginPerSkin
+// (docs/benchmarks.md, "Batched against solo replicas").
+inline constexpr double kBatchedNearMarginPerSkin = 0.035;
+
 // Lanes innermost: element i * width + l of a per-particle or per-pair array
 // (the blocks below hold several such lines per particle or pair).
 using LaneArray = std::vector<double, CacheLineAllocator<double>>;

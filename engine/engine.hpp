@@ -22,10 +22,6 @@ struct PhaseTimes {
 
 // The near pairs' margin (ContactBatch) per unit of the neighbour skin.
 inline constexpr double kNearMarginPerSkin = 0.05;
-// The batched engine's: a near pair there costs every lane's work, while a
-// refresh costs per listed pair as in the solo engine, so its fastest
-// margin is narrower (docs/benchmarks.md, "Batched against solo replicas").
-inline constexpr double kBatchedNearMarginPerSkin = 0.035;
 
 class Engine {
  public:
